@@ -1,0 +1,74 @@
+"""Fifth-order polynomials between two boundary states (section III-B).
+
+Except for the horizontal COG, every controlled variable of x_ref (swing-foot pose, COG height, upper-body
+rotation, pelvis joint, arms) is a fifth-order polynomial per gait phase; its six coefficients are fixed by
+position, velocity and acceleration at the start and the end of the phase.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BoundaryState:
+    """Position, velocity, acceleration of one variable (any shape, SI units)."""
+
+    pos: np.ndarray | float
+    vel: np.ndarray | float = 0.0
+    acc: np.ndarray | float = 0.0
+
+
+class Quintic:
+    """p(τ) = Σ c_k τ^k, k = 0..5, τ = t − t0 ∈ [0, T], meeting `start` at τ = 0 and `end` at τ = T.
+
+    Works on scalars and on arrays (each element independently). Outside [0, T] the boundary state is held
+    (constant position, zero velocity and acceleration unless the boundary velocity is non-zero, in which case
+    the position is extrapolated linearly so that a phase sequence stays continuous).
+    """
+
+    def __init__(self, t0: float, duration: float, start: BoundaryState, end: BoundaryState) -> None:
+        if duration <= 0.0:
+            raise ValueError("duration must be positive")
+        self.t0 = float(t0)
+        self.duration = float(duration)
+        self.start = start
+        self.end = end
+        p0, v0, a0 = (np.asarray(x, dtype=float) for x in (start.pos, start.vel, start.acc))
+        p1, v1, a1 = (np.asarray(x, dtype=float) for x in (end.pos, end.vel, end.acc))
+        p0, v0, a0, p1, v1, a1 = np.broadcast_arrays(p0, v0, a0, p1, v1, a1)
+        T = self.duration
+        # Closed-form solution of the 3 end conditions for c3..c5 (standard minimum-jerk-type Hermite basis).
+        h = p1 - p0 - v0 * T - 0.5 * a0 * T**2
+        dv = v1 - v0 - a0 * T
+        da = a1 - a0
+        c3 = (10.0 * h - 4.0 * dv * T + 0.5 * da * T**2) / T**3
+        c4 = (-15.0 * h + 7.0 * dv * T - da * T**2) / T**4
+        c5 = (6.0 * h - 3.0 * dv * T + 0.5 * da * T**2) / T**5
+        self._c = np.stack([p0, v0, 0.5 * a0, c3, c4, c5])
+
+    @property
+    def t1(self) -> float:
+        return self.t0 + self.duration
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration at time t [s]."""
+        tau = t - self.t0
+        eps = 1e-12 * (1.0 + self.duration)
+        if tau < -eps:
+            return self._held(self.start, tau)
+        if tau > self.duration + eps:
+            return self._held(self.end, tau - self.duration)
+        c = self._c
+        pos = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+        vel = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
+        acc = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+        return pos, vel, acc
+
+    def _held(self, state: BoundaryState, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        shape = self._c.shape[1:]
+        vel = np.broadcast_to(np.asarray(state.vel, dtype=float), shape)
+        pos = np.broadcast_to(np.asarray(state.pos, dtype=float), shape) + vel * dt
+        return pos, vel.copy(), np.zeros(shape)
