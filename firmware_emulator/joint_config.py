@@ -1,0 +1,119 @@
+"""Drive data of one joint as the board firmware knows it (docs/conventions.md, eq. 1-3).
+
+The control algorithms take a :class:`JointConfig` instead of hard-coding numbers; :func:`joint_config_table`
+builds the 17 joints of the conventions table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+ROTOR_SPEED_LIMIT = 12000.0 * 2.0 * math.pi / 60.0
+"""Rotor speed limit of every motor, rad/s (12000 rpm, eq. 2)."""
+
+ENCODER_COUNTS_PER_MOTOR_REV = 2000
+"""HP 5550: 500 lines, two channels, quadrature evaluation (section II-A)."""
+
+NOMINAL_ROTOR_INERTIA = 1.0e-5
+"""Nominal rotor + wave-generator inertia, kg·m², assumed for every motor (a 150 W class DC motor; the paper does
+not give it). Reflected through the gear it is J_rotor·N² = 0.1 kg·m² at N = 100, the dominant part of a joint's
+inertia seen by the controller. Should equal the plant's ``armature``/N²; the observers absorb a mismatch."""
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One joint's gear, limits and nominal inertia, in SI units at the joint (output) side.
+
+    ``load_inertia`` is the nominal link inertia the joint moves (kg·m²), added to the reflected rotor inertia for
+    the controller design; 0 means "rotor only".
+    """
+
+    name: str
+    gear_ratio: float
+    torque_max: float  # N·m, eq. 3
+    position_min: float  # rad, eq. 1
+    position_max: float  # rad, eq. 1
+    rotor_speed_max: float = ROTOR_SPEED_LIMIT  # rad/s, eq. 2
+    rotor_inertia: float = NOMINAL_ROTOR_INERTIA  # kg·m²
+    load_inertia: float = 0.0  # kg·m²
+    counts_per_motor_rev: int = ENCODER_COUNTS_PER_MOTOR_REV
+    speed_derating_start: float = 0.8
+    """Fraction of the joint speed limit above which the driving torque limit falls linearly to zero (eq. 3)."""
+
+    @property
+    def velocity_max(self) -> float:
+        """Joint speed limit, rad/s: rotor speed limit / N (eq. 2)."""
+        return self.rotor_speed_max / self.gear_ratio
+
+    @property
+    def reflected_inertia(self) -> float:
+        """Nominal inertia at the joint, kg·m²: J_rotor·N² + J_load."""
+        return self.rotor_inertia * self.gear_ratio**2 + self.load_inertia
+
+    @property
+    def counts_per_rev(self) -> int:
+        """Encoder counts per joint revolution: 2000·N."""
+        return round(self.counts_per_motor_rev * self.gear_ratio)
+
+    @property
+    def radians_per_count(self) -> float:
+        """Joint angle of one encoder count, rad: 2π/(2000·N)."""
+        return 2.0 * math.pi / (self.counts_per_motor_rev * self.gear_ratio)
+
+    def torque_limit(self, velocity: float, torque: float, derating: float = 1.0) -> float:
+        """Largest admissible magnitude of ``torque`` at joint ``velocity`` (eq. 3: λ_max(q̇, T)).
+
+        Braking torque (opposite to the velocity) is always available up to ``torque_max``; driving torque falls
+        linearly from ``torque_max`` at ``speed_derating_start``·q̇_max to zero at q̇_max, so the rotor speed limit
+        of eq. 2 is enforced by the torque limit as well. ``derating`` ∈ [0, 1] is the temperature factor.
+        """
+        limit = self.torque_max * derating
+        if velocity * torque <= 0.0:
+            return limit
+        start = self.speed_derating_start * self.velocity_max
+        speed = abs(velocity)
+        if speed <= start:
+            return limit
+        return limit * max(0.0, (self.velocity_max - speed) / (self.velocity_max - start))
+
+
+_CONVENTIONS_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
+    # name, N, tau_max [N·m], q_min [deg], q_max [deg] — docs/conventions.md
+    ("hip_yaw_l", 100, 40, -45, 45),
+    ("hip_roll_l", 160, 100, -30, 30),
+    ("hip_pitch_l", 100, 120, -100, 30),
+    ("knee_l", 100, 120, -2, 130),
+    ("ankle_pitch_l", 100, 80, -45, 45),
+    ("ankle_roll_l", 100, 60, -30, 30),
+    ("hip_yaw_r", 100, 40, -45, 45),
+    ("hip_roll_r", 160, 100, -30, 30),
+    ("hip_pitch_r", 100, 120, -100, 30),
+    ("knee_r", 100, 120, -2, 130),
+    ("ankle_pitch_r", 100, 80, -45, 45),
+    ("ankle_roll_r", 100, 60, -30, 30),
+    ("pelvis_yaw", 100, 30, -45, 45),
+    ("shoulder_pitch_l", 100, 20, -90, 90),
+    ("shoulder_roll_l", 100, 20, -10, 90),
+    ("shoulder_pitch_r", 100, 20, -90, 90),
+    ("shoulder_roll_r", 100, 20, -90, 10),
+)
+
+
+def joint_config_table(
+    rotor_inertia: float = NOMINAL_ROTOR_INERTIA, load_inertia: dict[str, float] | None = None
+) -> dict[str, JointConfig]:
+    """The 17 joints of docs/conventions.md in the paper's order, keyed by joint name."""
+    loads = load_inertia or {}
+    return {
+        name: JointConfig(
+            name=name,
+            gear_ratio=float(ratio),
+            torque_max=float(tau),
+            position_min=math.radians(q_min),
+            position_max=math.radians(q_max),
+            rotor_inertia=rotor_inertia,
+            load_inertia=loads.get(name, 0.0),
+        )
+        for name, ratio, tau, q_min, q_max in _CONVENTIONS_TABLE
+    }
