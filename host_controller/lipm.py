@@ -62,6 +62,26 @@ class LipmSegment:
         c2 = (xi1 - xi0 * math.cosh(aT)) / math.sinh(aT)
         return cls(t0, duration, a, zmp0, (zmp1 - zmp0) / duration, xi0, c2)
 
+    @classmethod
+    def from_rest(cls, t0: float, duration: float, a: float, y1: float, zmp0: float, zmp1: float) -> LipmSegment:
+        """The solution with ẏ(t0) = 0 and y(t1) = y1 (first step: the COG starts at rest over the support
+        foot): c2 = −r/a, c1 = (ξ1 + (r/a)·sinh(aT))/cosh(aT), r the ZMP rate."""
+        r = (zmp1 - zmp0) / duration
+        aT = a * duration
+        c2 = -r / a
+        c1 = (y1 - zmp1 - c2 * math.sinh(aT)) / math.cosh(aT)
+        return cls(t0, duration, a, zmp0, r, c1, c2)
+
+    @classmethod
+    def to_rest(cls, t0: float, duration: float, a: float, y0: float, zmp0: float, zmp1: float) -> LipmSegment:
+        """The solution with y(t0) = y0 and ẏ(t1) = 0 (last step: the COG comes to rest over the support
+        foot): c1 = ξ0, c2 = −(r/a + c1·sinh(aT))/cosh(aT)."""
+        r = (zmp1 - zmp0) / duration
+        aT = a * duration
+        c1 = y0 - zmp0
+        c2 = -(r / a + c1 * math.sinh(aT)) / math.cosh(aT)
+        return cls(t0, duration, a, zmp0, r, c1, c2)
+
     def evaluate(self, t: float) -> tuple[float, float, float, float]:
         """Position, velocity, acceleration of the COG and the ZMP at time t (τ clamped to the phase)."""
         tau = min(max(t - self.t0, 0.0), self.duration)

@@ -1,0 +1,88 @@
+"""Gait parameters of the walking pattern (section III-B), one frozen dataclass.
+
+Defaults are the paper's fast gait: 2.4 km/h (0.667 m/s) with 0.55 m steps (section III-F). COG height
+0.8 m is a default for a 1.8 m, 40 kg robot with human proportions (the plant's model provides the exact value).
+Foot size and friction come from docs/conventions.md via FootContact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from host_controller.contact_limits import FootContact
+
+Side = Literal["left", "right"]
+
+
+@dataclass(frozen=True)
+class GaitParameters:
+    """speed [m/s], step_length [m] (advance of one foot over the other), step_time [s] (None: L/speed),
+    double_support_share [-] of the step time (> 0), step_width [m] between the sole centres, foot_lift [m]
+    above the higher of the two ground heights, lateral_zmp ("middle" of the support foot: largest margin,
+    "inner_edge": least sway, kept zmp_margin inside the edge), n_steps (regular steps; a closing step that
+    puts the feet side by side follows), turn_per_step [rad] (e.g. π/2 over 6 steps: π/12), ground_heights
+    [m] per landing (1 … n_steps + 1; shorter tuples repeat their last value), z_cog [m] above the support
+    sole, zmp_margin [m] kept between the frontal ZMP travel and the foot's front and rear edges,
+    start_time / stop_time [s] of the double-support shifts from standing and back, first_swing side,
+    arm_swing [rad] shoulder-pitch amplitude opposite to the legs, pelvis_yaw_amplitude [rad].
+    """
+
+    speed: float = 0.667
+    step_length: float = 0.55
+    step_time: float | None = None
+    double_support_share: float = 0.2
+    step_width: float = 0.18
+    foot_lift: float = 0.06
+    lateral_zmp: Literal["middle", "inner_edge"] = "middle"
+    n_steps: int = 20
+    turn_per_step: float = 0.0
+    ground_heights: tuple[float, ...] = ()
+    z_cog: float = 0.8
+    zmp_margin: float = 0.02
+    start_time: float = 1.0
+    stop_time: float = 1.0
+    first_swing: Side = "left"
+    arm_swing: float = 0.0
+    pelvis_yaw_amplitude: float = 0.0
+    foot: FootContact = field(default_factory=FootContact)
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.double_support_share < 1.0:
+            raise ValueError("double_support_share must be in (0, 1)")
+        if self.step_time is None and self.speed <= 0.0:
+            raise ValueError("speed must be positive when step_time is derived")
+        if self.lateral_zmp_offset < 0.0:
+            raise ValueError("step width too small for the lateral ZMP choice")
+
+    @property
+    def step_duration(self) -> float:
+        """Time per step [s]: given, or step_length / speed."""
+        return self.step_time if self.step_time is not None else self.step_length / self.speed
+
+    @property
+    def double_support_time(self) -> float:
+        return self.double_support_share * self.step_duration
+
+    @property
+    def single_support_time(self) -> float:
+        return self.step_duration - self.double_support_time
+
+    @property
+    def lateral_zmp_offset(self) -> float:
+        """Distance d of the single-support ZMP from the walking line [m] (eq. 7)."""
+        half = 0.5 * self.step_width
+        if self.lateral_zmp == "middle":
+            return half
+        return half - (0.5 * self.foot.width_y - self.zmp_margin)
+
+    @property
+    def max_zmp_half_travel(self) -> float:
+        """e_max: the frontal ZMP moves from −e to +e about the sole centre [m]."""
+        return 0.5 * self.foot.length_x - self.zmp_margin
+
+    def ground_height(self, landing: int) -> float:
+        """Ground height of landing 1 … n_steps + 1 (0 for the initial stance)."""
+        if landing <= 0 or not self.ground_heights:
+            return 0.0
+        return self.ground_heights[min(landing, len(self.ground_heights)) - 1]
