@@ -1,0 +1,99 @@
+"""``johnnie-bench`` (also ``python -m bench``): the bench's command line.
+
+Every subcommand returns an exit code: 0 success, 1 a check failed (a budget, a deadline, a run that fell),
+2 bad input (a file, a spec, an option) — reported as one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from canbus.codec import CodecError
+from canbus.matrix import CommunicationMatrix, MatrixError
+from canbus.transport import TransportError, TransportSpec, default_spec
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+INPUT_ERRORS = (TransportError, MatrixError, CodecError, FileNotFoundError, IsADirectoryError, PermissionError)
+
+
+def _demo_bus(args: argparse.Namespace) -> int:
+    from bench.demo_bus import run_demo
+
+    spec = str(TransportSpec.parse(args.transport or default_spec(len(CommunicationMatrix.load().buses))))
+    print(f"demo-bus: host and board processes on {spec} for {args.duration:g} s at {args.rate:g} setpoints/s")
+    result = run_demo(spec, args.duration, args.rate)
+    print(
+        f"  sent {result.sent}, answered {result.received}, "
+        f"lost {result.lost} ({result.lost / max(result.sent, 1):.2%})"
+    )
+    print(
+        f"  {result.frames_per_s:,.0f} frames/s on the bus, round trip p50 {result.rtt_us_p50:.0f} µs, "
+        f"p99 {result.rtt_us_p99:.0f} µs, decode errors {result.decode_errors}"
+    )
+    return EXIT_OK if result.lost == 0 and result.decode_errors == 0 else EXIT_FAILED
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from canbus.bus_load import matrix_load
+
+    matrix = CommunicationMatrix.load(args.dbc or None)
+    print(f"host cycle {matrix.host_cycle_ns / 1e6:g} ms; frame lengths: Davis et al. 2007 worst case")
+    print(f"{'bus':6} {'bit/s':>9} {'peak bits/cycle':>16} {'peak load':>10} {'+events':>8} {'utilisation':>12}")
+    worst = 0.0
+    for load in matrix_load(matrix):
+        worst = max(worst, load.peak_cycle_load)
+        print(
+            f"{load.bus:6} {load.bitrate:>9} {load.peak_cycle_bits:>16} {load.peak_cycle_load:>10.1%} "
+            f"{load.peak_with_events_load:>8.1%} {load.utilisation:>12.1%}"
+        )
+    limit = args.max_load / 100
+    if worst > limit:
+        print(f"peak load {worst:.1%} exceeds the limit of {limit:.0%}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    demo = sub.add_parser("demo-bus", help="two processes exchange DBC frames: frames/s and loss")
+    demo.add_argument("--transport", help="transport spec (default: socketcan:vcan* if present, else udp)")
+    demo.add_argument("--duration", type=_positive_float, default=3.0, help="seconds (default 3)")
+    demo.add_argument("--rate", type=_positive_float, default=1000.0, help="setpoints per second (default 1000)")
+    demo.set_defaults(handler=_demo_bus)
+
+    analyze = sub.add_parser("analyze", help="static bus load of the communication matrix")
+    analyze.add_argument("dbc", nargs="*", help="DBC files, one per bus (default: the shipped dbc/)")
+    analyze.add_argument("--max-load", type=_positive_float, default=70.0, help="peak load limit in %% (70)")
+    analyze.set_defaults(handler=_analyze)
+    return parser
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = args.handler
+    try:
+        return handler(args)
+    except INPUT_ERRORS as exc:
+        print(f"johnnie-bench {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"johnnie-bench {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""The communication matrix as the code sees it: buses, nodes, joints and messages, read from the DBC files.
+
+Everything topological (which bus a board is on, which board drives a joint, its gear ratio, cycle times) is
+read from the DBC attributes written by ``dbc/generate.py``; there is no second copy of the topology in code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cantools
+
+import dbc
+
+MS = 1_000_000  # ns
+
+
+class MatrixError(Exception):
+    """A DBC file that is missing, does not parse, or lacks an attribute the bench needs."""
+
+
+@dataclass(frozen=True)
+class BusInfo:
+    """One CAN bus: its DBC, bit rate and the nodes on it."""
+
+    name: str
+    index: int
+    path: Path
+    db: cantools.database.Database
+    bitrate: int
+    nodes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    name: str
+    index: int  # the paper's order, 0..16
+    board: str
+    bus: str
+    gear: int
+    setpoint: str  # message names
+    feedback: str
+    period_ns: int
+    offset_ns: int
+
+
+@dataclass(frozen=True)
+class BoardInfo:
+    name: str
+    node_id: int
+    kind: str  # joint | ankle | imu
+    bus: str
+    joints: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class CommunicationMatrix:
+    buses: dict[str, BusInfo]
+    host_cycle_ns: int
+    joints: dict[str, JointInfo] = field(default_factory=dict)
+    boards: dict[str, BoardInfo] = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, paths: list[Path] | None = None) -> CommunicationMatrix:
+        """Load the DBC files (default: the shipped matrix); raises :class:`MatrixError` naming the file."""
+        paths = paths if paths is not None else dbc.dbc_files()
+        if not paths:
+            raise MatrixError(f"no DBC files found in {dbc.DBC_DIR}")
+        buses = {}
+        cycles = set()
+        for index, path in enumerate(paths):
+            db = _load_dbc(Path(path))
+            name = _attribute(db, "DBName", path) or Path(path).stem
+            cycles.add(int(_attribute(db, "HostCycleTime", path)))
+            nodes = tuple(node.name for node in db.nodes)
+            buses[name] = BusInfo(name, index, Path(path), db, int(_attribute(db, "Baudrate", path)), nodes)
+        if len(cycles) != 1:
+            raise MatrixError(f"the DBC files disagree on HostCycleTime: {sorted(cycles)} ms")
+        matrix = cls(buses, cycles.pop() * MS)
+        matrix.boards.update(_boards(buses))
+        matrix.joints.update(_joints(buses))
+        return matrix
+
+    def bus_of(self, node: str) -> str:
+        return self.boards[node].bus
+
+    def message(self, bus: str, name: str) -> cantools.database.Message:
+        return self.buses[bus].db.get_message_by_name(name)
+
+
+def _load_dbc(path: Path) -> cantools.database.Database:
+    try:
+        return cantools.database.load_file(str(path), database_format="dbc", strict=True)
+    except FileNotFoundError as exc:
+        raise MatrixError(f"{path}: no such DBC file") from exc
+    except Exception as exc:  # cantools raises many types (ParseError, UnsupportedDatabaseFormatError, …)
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise MatrixError(f"{path}: not a valid DBC file: {reason}") from exc
+
+
+def _attribute(db: cantools.database.Database, name: str, path: Path):
+    attributes = db.dbc.attributes if db.dbc else {}
+    if name in attributes:
+        return attributes[name].value
+    definitions = db.dbc.attribute_definitions if db.dbc else {}
+    if name in definitions and definitions[name].default_value is not None:
+        return definitions[name].default_value
+    raise MatrixError(f"{path}: missing network attribute {name!r}")
+
+
+def _node_attribute(node, name: str, default):
+    attr = node.dbc.attributes.get(name) if node.dbc else None
+    return attr.value if attr is not None else default
+
+
+def _boards(buses: dict[str, BusInfo]) -> dict[str, BoardInfo]:
+    kinds = ["host", "joint", "ankle", "imu"]
+    boards = {}
+    for bus in buses.values():
+        for node in bus.db.nodes:
+            if node.name == "host":
+                continue
+            kind = _node_attribute(node, "BoardKind", 1)
+            kind = kinds[kind] if isinstance(kind, int) else str(kind)
+            joints = tuple(
+                m.dbc.attributes["Joint"].value
+                for m in bus.db.messages
+                if m.senders == [node.name] and m.name.startswith("FEEDBACK_")
+            )
+            boards[node.name] = BoardInfo(node.name, int(_node_attribute(node, "NodeId", 0)), kind, bus.name, joints)
+    return boards
+
+
+def _joints(buses: dict[str, BusInfo]) -> dict[str, JointInfo]:
+    joints = []
+    for bus in buses.values():
+        for m in bus.db.messages:
+            if not m.name.startswith("FEEDBACK_"):
+                continue
+            name = m.dbc.attributes["Joint"].value
+            setpoint = bus.db.get_message_by_name("SETPOINT_" + m.name.removeprefix("FEEDBACK_"))
+            delay = m.dbc.attributes.get("GenMsgStartDelayTime")
+            joints.append(
+                JointInfo(
+                    name=name,
+                    index=m.frame_id - 0x180,
+                    board=m.senders[0],
+                    bus=bus.name,
+                    gear=int(m.dbc.attributes["GearRatio"].value),
+                    setpoint=setpoint.name,
+                    feedback=m.name,
+                    period_ns=int(m.cycle_time) * MS,
+                    offset_ns=(int(delay.value) if delay else 0) * MS,
+                )
+            )
+    return {j.name: j for j in sorted(joints, key=lambda j: j.index)}

@@ -1,0 +1,64 @@
+"""The command line of the foundation: help, the loopback demo, static load, and exit code 2 on bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from bench.cli import main
+from bench.demo_bus import run_demo
+
+
+def test_help_lists_the_subcommands(capsys):
+    try:
+        main(["--help"])
+    except SystemExit as exit_:
+        assert exit_.code == 0
+    out = capsys.readouterr().out
+    assert "demo-bus" in out and "analyze" in out
+
+
+def test_python_dash_m_bench_is_the_same_command():
+    result = subprocess.run([sys.executable, "-m", "bench", "--help"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "demo-bus" in result.stdout
+
+
+def test_demo_bus_exchanges_frames_between_two_processes_without_loss(udp_spec):
+    result = run_demo(udp_spec, duration_s=1.0, rate_hz=500)
+    assert result.sent >= 400
+    assert result.received == result.sent and result.lost == 0
+    assert result.decode_errors == 0
+    assert result.rtt_us_p50 > 0
+
+
+def test_demo_bus_cli_reports_frames_per_second_and_loss(udp_spec, capsys):
+    assert main(["demo-bus", "--transport", udp_spec, "--duration", "0.5", "--rate", "200"]) == 0
+    out = capsys.readouterr().out
+    assert "lost 0" in out and "frames/s" in out
+
+
+def test_bad_transport_is_one_line_and_exit_2(capsys):
+    assert main(["demo-bus", "--transport", "nonsense:x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown transport 'nonsense'" in err[0]
+
+
+def test_virtual_bus_is_refused_for_a_two_process_demo(capsys):
+    assert main(["demo-bus", "--transport", "virtual:x"]) == 2
+    assert "one process only" in capsys.readouterr().err
+
+
+def test_analyze_prints_the_load_of_every_bus(capsys):
+    assert main(["analyze"]) == 0
+    out = capsys.readouterr().out
+    for bus in ("can0", "can1", "can2", "can3", "can4"):
+        assert bus in out
+    assert main(["analyze", "--max-load", "10"]) == 1
+
+
+def test_analyze_rejects_a_dbc_that_does_not_parse(tmp_path, capsys):
+    broken = tmp_path / "broken.dbc"
+    broken.write_text("BO_ this is not a dbc\n")
+    assert main(["analyze", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert "broken.dbc" in err and "not a valid DBC file" in err and "Traceback" not in err
