@@ -1,0 +1,94 @@
+"""Virtual-time model of one CAN bus: arbitration by identifier, delivery when the transmission ends.
+
+In lockstep every node of a bus runs an identical copy of this model over the identical list of queued frames,
+so every node agrees on when each frame is delivered without any node being told. A frame queued at ``t``
+waits until the bus is idle, wins arbitration against every frame queued before that instant by having the
+lowest identifier (ties: the order of :func:`arbitration_key`), occupies the bus for its exact length in bits
+(stuff bits from its real bit stream, :func:`canbus.frame_length.exact_bits`) and is delivered to every node at
+the end of its transmission. A bus that is too full therefore shows up as late frames, as on the robot.
+
+Arbitration at an instant is decided only once every frame queued up to that instant is known: :meth:`advance`
+to ``t`` decides arbitrations strictly before ``t`` and delivers transmissions that end at or before ``t``.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, replace
+
+from canbus.frame import Frame
+from canbus.frame_length import exact_bits, transmission_ns
+
+
+def arbitration_key(frame: Frame) -> tuple:
+    """Bus priority of a frame: identifier (extended after standard of the same base id), then its data as a
+    deterministic tie-break for the illegal case of two nodes sending one id at once. Only what every node sees
+    on the wire enters the key, so every node's model orders identically."""
+    base = frame.arbitration_id >> 18 if frame.is_extended_id else frame.arbitration_id
+    return (base, frame.is_extended_id, frame.arbitration_id, frame.data)
+
+
+@dataclass(frozen=True, slots=True)
+class Delivery:
+    """A frame on the wire: queued at ``queued_ns``, won arbitration at ``start_ns``, received at ``end_ns``."""
+
+    frame: Frame  # timestamp_ns = end_ns (the receive time)
+    queued_ns: int
+    start_ns: int
+    end_ns: int
+
+    @property
+    def latency_ns(self) -> int:
+        return self.end_ns - self.queued_ns
+
+
+class BusTimingModel:
+    """One bus at ``bitrate`` bit/s in virtual time (integer nanoseconds)."""
+
+    def __init__(self, bitrate: int) -> None:
+        self.bitrate = bitrate
+        self._pending: list[tuple[int, tuple, int, Frame]] = []  # (queued_ns, key, seq, frame)
+        self._seq = 0
+        self._in_flight: Delivery | None = None
+        self._idle_from = 0
+        self.busy_ns = 0  # total time the bus carried frames
+
+    def enqueue(self, frame: Frame, queued_ns: int) -> None:
+        heapq.heappush(self._pending, (queued_ns, arbitration_key(frame), self._seq, frame))
+        self._seq += 1
+
+    @property
+    def pending(self) -> int:
+        return len(self._pending) + (self._in_flight is not None)
+
+    def advance(self, until_ns: int) -> list[Delivery]:
+        """Run the bus up to ``until_ns``; returns the frames whose transmission ended by then, in order."""
+        delivered: list[Delivery] = []
+        while True:
+            if self._in_flight is not None:
+                if self._in_flight.end_ns > until_ns:
+                    return delivered
+                delivered.append(self._in_flight)
+                self._idle_from = self._in_flight.end_ns
+                self._in_flight = None
+            if not self._pending:
+                return delivered
+            start = max(self._idle_from, self._pending[0][0])
+            if start >= until_ns:
+                return delivered
+            self._in_flight = self._arbitrate(start)
+
+    def _arbitrate(self, start: int) -> Delivery:
+        """The winner among the frames queued at or before ``start``."""
+        contenders = []
+        while self._pending and self._pending[0][0] <= start:
+            contenders.append(heapq.heappop(self._pending))
+        winner = min(contenders, key=lambda item: (item[1], item[2]))
+        for item in contenders:
+            if item is not winner:
+                heapq.heappush(self._pending, item)
+        queued, _, _, frame = winner
+        duration = transmission_ns(exact_bits(frame.arbitration_id, frame.data, frame.is_extended_id), self.bitrate)
+        self.busy_ns += duration
+        end = start + duration
+        return Delivery(replace(frame, timestamp_ns=end), queued, start, end)
