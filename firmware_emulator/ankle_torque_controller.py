@@ -20,9 +20,17 @@ the drive acts as the nominal inertia J_n; against a contact of stiffness C_F (T
 
     T/T_ref = ω_T² / (s² + 2ζ_T ω_T s + ω_T²),   ω_T = √(C_F(1 + K_T)/J_n),   B = 2ζ_T √(J_n C_F (1 + K_T)),
 
-with unit DC gain (zero steady-state error without an integrator). B is designed for a nominal C_F; the
-real contact stiffness varies with the foot's load, which moves ω_T by √(C_F/C_F,nominal) and ζ_T by its inverse.
-:func:`nominal_step_response` gives the documented rise time and overshoot.
+with unit DC gain (zero steady-state error without an integrator). B is designed per axis for a nominal C_F
+(``contact_stiffness``: about x for roll, about y for pitch); the real stiffness varies with the foot's load,
+which moves ω_T by √(C_F/C_F,nominal) and ζ_T by its inverse. :func:`nominal_step_response` gives the documented
+rise time and overshoot.
+
+Choosing K_T: on a soft contact (C_F of the order 10³ N·m/rad, the default) K_T = 1 doubles the loop's
+stiffness and speeds it up. On a stiff sole the passive mode √(C_F/J_n) is already fast (C_F = 1.4·10⁵ N·m/rad
+and J_n = 0.33 kg·m² give 100 Hz) and, behind the 250 Hz filter and one sample of delay, K_T > 0 destabilizes it
+when C_F doubles; there use K_T = 0: feed-forward −T_ref, damping B and the observer, which still closes the loop
+on the measured torque and leaves no steady-state error. tests/firmware/test_ankle_torque_controller.py checks
+both settings against a ×2 stiffness error.
 
 Before tracking, T_ref is clamped to the contact limits of eq. 4 with the measured normal force
 (|T_x| ≤ 0.5 F_z l_y, |T_y| ≤ 0.5 F_z l_x, F_z ≥ 0), so a foot in the air is commanded zero torque.
@@ -43,13 +51,14 @@ from firmware_emulator.step_response import second_order_overshoot, second_order
 class AnkleTorqueDesign:
     """Design of the foot torque loop (both axes alike).
 
-    ``torque_gain``: K_T; ``damping``: ζ_T at ``contact_stiffness`` C_F (N·m/rad); ``observer_cutoff_hz``: Q;
+    ``torque_gain``: K_T; ``damping``: ζ_T at ``contact_stiffness`` (C_F about x, C_F about y; N·m/rad);
+    ``observer_cutoff_hz``: Q;
     ``foot_length``/``foot_width``: l_x, l_y of eq. 4 (m); ``sensor_height``: F/T origin above the sole (m).
     """
 
     torque_gain: float = 1.0
     damping: float = 0.7
-    contact_stiffness: float = 2000.0
+    contact_stiffness: tuple[float, float] = (2000.0, 2000.0)
     observer_cutoff_hz: float = 40.0
     sample_period: float = 400e-6
     foot_length: float = 0.24
@@ -63,22 +72,20 @@ def sole_torques(wrench: Sequence[float], sensor_height: float) -> tuple[float, 
     return tx - sensor_height * fy, ty + sensor_height * fx
 
 
-def nominal_step_response(inertia: float, design: AnkleTorqueDesign) -> tuple[float, float, float]:
-    """(ω_T rad/s, 10–90 % rise time s, overshoot fraction) of the designed loop at the nominal C_F."""
-    omega = math.sqrt(design.contact_stiffness * (1.0 + design.torque_gain) / inertia)
+def nominal_step_response(inertia: float, design: AnkleTorqueDesign, axis: int = 0) -> tuple[float, float, float]:
+    """(ω_T rad/s, 10–90 % rise time s, overshoot fraction) at the nominal C_F of ``axis`` (0: x/roll, 1: y/pitch)."""
+    omega = math.sqrt(design.contact_stiffness[axis] * (1.0 + design.torque_gain) / inertia)
     return omega, second_order_rise_time(omega, design.damping), second_order_overshoot(design.damping)
 
 
 class FootTorqueAxis:
     """The torque loop of one ankle joint (roll ↔ T_x or pitch ↔ T_y)."""
 
-    def __init__(self, joint: JointConfig, design: AnkleTorqueDesign) -> None:
+    def __init__(self, joint: JointConfig, design: AnkleTorqueDesign, contact_stiffness: float) -> None:
         self.joint = joint
         self.design = design
         inertia = joint.reflected_inertia
-        self.damping_gain = (
-            2.0 * design.damping * math.sqrt(inertia * design.contact_stiffness * (1.0 + design.torque_gain))
-        )
+        self.damping_gain = 2.0 * design.damping * math.sqrt(inertia * contact_stiffness * (1.0 + design.torque_gain))
         self.observer = DisturbanceObserver(
             DisturbanceObserverConfig(
                 nominal_inertia=inertia,
@@ -113,8 +120,8 @@ class AnkleTorqueController:
 
     def __init__(self, roll: JointConfig, pitch: JointConfig, design: AnkleTorqueDesign | None = None) -> None:
         self.design = design or AnkleTorqueDesign()
-        self.roll = FootTorqueAxis(roll, self.design)
-        self.pitch = FootTorqueAxis(pitch, self.design)
+        self.roll = FootTorqueAxis(roll, self.design, self.design.contact_stiffness[0])
+        self.pitch = FootTorqueAxis(pitch, self.design, self.design.contact_stiffness[1])
         self.reference_limited = False
         self.reference = (0.0, 0.0)  # (T_x, T_y) after the eq. 4 clamp
         self.measured = (0.0, 0.0)  # (T_x, T_y) about the sole centre

@@ -1,13 +1,16 @@
 """Evaluation of a joint's motor-shaft encoder: counts → joint angle and velocity (section II-A).
 
-The HP 5550 gives 2000 counts per motor revolution, so one count is 2π/(2000·N) rad at the joint. The C167CS
-counts it in a 16-bit GPT1 timer (T2–T4) that wraps; the evaluator unwraps the counter into an unbounded count
-(valid while fewer than 2¹⁵ counts pass between two samples: 160 counts at 12000 rpm in 0.4 ms).
+The HP 5550 gives 2000 counts per motor revolution, so one count is 2π/(2000·N) rad at the joint. The wiring
+delivers the board's counter as an integer (firmware_emulator/wiring.py: int64, zero at the reference). With
+``counter_bits`` set the evaluator instead emulates the C167CS's 16-bit GPT1 timer (T2–T4): it sees the reading
+modulo 2¹⁶ and unwraps it (valid while fewer than 2¹⁵ counts pass between two samples — 160 counts at 12000 rpm
+in 0.4 ms — and the first reading is within ±2¹⁵ counts of the reference, i.e. the robot powers up near its zero
+pose).
 
-Reference: the angle is ``count·2π/(2000·N) + offset`` with offset 0 at power-up (the count is taken as absolute
-until referenced). When the light barrier's reference mark is passed, the board latches the counter value at
-the mark (as the C167 capture unit does) and the offset is set so that this count maps to the mark's known joint
-angle; the joint is then ``referenced``.
+Reference: angle = (count + offset)·2π/(2000·N) + ``reference_angle``, offset 0 until referenced. The light
+barrier's reference bit is set within ±half a motor revolution of the reference position (bench/plant/sensors.py),
+where the encoder's index makes the count unambiguous: on the first sample with the bit, the offset becomes the
+multiple of 2000 counts that puts the count into [−1000, 1000). The joint is then ``referenced``.
 
 Velocity: count difference per sample, low-passed by a first-order filter (exact discretization
 α = 1 − e^(−2π f_c T)). One count per sample is 2π/(2000·N·T) = 0.079 rad/s at N = 100 and T = 0.4 ms; the filter
@@ -24,15 +27,21 @@ from dataclasses import dataclass
 class EncoderConfig:
     """Encoder evaluation parameters.
 
-    ``radians_per_count``: 2π/(2000·N) (:attr:`JointConfig.radians_per_count`); ``reference_angle``: joint angle
-    of the reference mark, rad; ``counter_bits``: width of the hardware counter (None: counts are not wrapped).
+    ``gear_ratio``: N; ``reference_angle``: joint angle at count 0 of the reference revolution, rad;
+    ``counter_bits``: width of the emulated hardware counter (None: the reading is used as it comes).
     """
 
-    radians_per_count: float
+    gear_ratio: float
+    counts_per_motor_rev: int = 2000
     sample_period: float = 400e-6
     velocity_cutoff_hz: float = 200.0
     reference_angle: float = 0.0
-    counter_bits: int | None = 16
+    counter_bits: int | None = None
+
+    @property
+    def radians_per_count(self) -> float:
+        """2π/(2000·N)."""
+        return 2.0 * math.pi / (self.counts_per_motor_rev * self.gear_ratio)
 
 
 class EncoderEvaluator:
@@ -40,12 +49,13 @@ class EncoderEvaluator:
 
     def __init__(self, config: EncoderConfig) -> None:
         self.config = config
+        self._radians_per_count = config.radians_per_count
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.velocity_cutoff_hz * config.sample_period)
-        self._velocity_gain = config.radians_per_count / config.sample_period
+        self._velocity_gain = self._radians_per_count / config.sample_period
         self._modulus = None if config.counter_bits is None else 1 << config.counter_bits
         self._raw: int | None = None
         self.count = 0  # unwrapped count
-        self.offset = 0.0  # rad
+        self.offset = 0  # counts
         self.referenced = False
         self.position = 0.0
         self.velocity = 0.0
@@ -54,36 +64,23 @@ class EncoderEvaluator:
         """Unwrapped count for a raw counter reading."""
         if self._modulus is None:
             return raw
+        half = self._modulus >> 1
         if self._raw is None:
-            half = self._modulus >> 1
             raw %= self._modulus
             return raw - self._modulus if raw >= half else raw
         delta = (raw - self._raw) % self._modulus
-        if delta >= self._modulus >> 1:
-            delta -= self._modulus
-        return self.count + delta
+        return self.count + (delta - self._modulus if delta >= half else delta)
 
-    def update(self, raw_count: int, reference_count: int | None = None) -> tuple[float, float]:
-        """Advance one sample with the counter reading and, if the mark was passed, the latched count there.
-
-        Returns (position rad, velocity rad/s).
-        """
+    def update(self, raw_count: int, reference_mark: bool = False) -> tuple[float, float]:
+        """Advance one sample with the counter reading and the reference bit; returns (rad, rad/s)."""
+        raw_count = int(raw_count)
         count = self._unwrap(raw_count)
-        first = self._raw is None
-        delta = 0 if first else count - self.count
+        delta = 0 if self._raw is None else count - self.count
         self._raw, self.count = raw_count, count
-        if reference_count is not None:
-            latched = count + self._wrapped_delta(raw_count, reference_count)
-            self.offset = self.config.reference_angle - latched * self.config.radians_per_count
+        if reference_mark and not self.referenced:
+            per_rev = self.config.counts_per_motor_rev
+            self.offset = -per_rev * ((count + per_rev // 2) // per_rev)
             self.referenced = True
-        self.position = count * self.config.radians_per_count + self.offset
+        self.position = (count + self.offset) * self._radians_per_count + self.config.reference_angle
         self.velocity += self._alpha * (delta * self._velocity_gain - self.velocity)
         return self.position, self.velocity
-
-    def _wrapped_delta(self, raw_now: int, raw_then: int) -> int:
-        """Signed count difference raw_then − raw_now respecting the counter wrap."""
-        delta = raw_then - raw_now
-        if self._modulus is None:
-            return delta
-        delta %= self._modulus
-        return delta - self._modulus if delta >= self._modulus >> 1 else delta

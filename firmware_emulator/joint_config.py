@@ -7,6 +7,7 @@ builds the 17 joints of the conventions table.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 ROTOR_SPEED_LIMIT = 12000.0 * 2.0 * math.pi / 60.0
@@ -15,10 +16,11 @@ ROTOR_SPEED_LIMIT = 12000.0 * 2.0 * math.pi / 60.0
 ENCODER_COUNTS_PER_MOTOR_REV = 2000
 """HP 5550: 500 lines, two channels, quadrature evaluation (section II-A)."""
 
-NOMINAL_ROTOR_INERTIA = 1.0e-5
-"""Nominal rotor + wave-generator inertia, kg·m², assumed for every motor (a 150 W class DC motor; the paper does
-not give it). Reflected through the gear it is J_rotor·N² = 0.1 kg·m² at N = 100, the dominant part of a joint's
-inertia seen by the controller. Should equal the plant's ``armature``/N²; the observers absorb a mismatch."""
+NOMINAL_ROTOR_INERTIA = 3.27e-5
+"""Nominal motor-side inertia, kg·m²: maxon RE 40 rotor (13.4 g·cm²) + Harmonic Drive HFUC-20 wave generator
+(19.3 g·cm²), the drive data of bench/plant/drive.py (the paper gives none). Reflected through the gear it is
+J·N² = 0.33 kg·m² at N = 100, the dominant part of a joint's inertia seen by the controller. Pass the plant's
+per-joint ``armature``/N² to :func:`joint_config_table` to match it exactly; the observers absorb a mismatch."""
 
 
 @dataclass(frozen=True)
@@ -101,10 +103,15 @@ _CONVENTIONS_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
 
 
 def joint_config_table(
-    rotor_inertia: float = NOMINAL_ROTOR_INERTIA, load_inertia: dict[str, float] | None = None
+    rotor_inertia: float | Mapping[str, float] = NOMINAL_ROTOR_INERTIA,
+    load_inertia: Mapping[str, float] | None = None,
 ) -> dict[str, JointConfig]:
-    """The 17 joints of docs/conventions.md in the paper's order, keyed by joint name."""
+    """The 17 joints of docs/conventions.md in the paper's order, keyed by joint name.
+
+    ``rotor_inertia``: motor-side inertia (kg·m²), one for all or per joint name; ``load_inertia``: per joint.
+    """
     loads = load_inertia or {}
+    rotors = rotor_inertia if isinstance(rotor_inertia, Mapping) else {}
     return {
         name: JointConfig(
             name=name,
@@ -112,7 +119,7 @@ def joint_config_table(
             torque_max=float(tau),
             position_min=math.radians(q_min),
             position_max=math.radians(q_max),
-            rotor_inertia=rotor_inertia,
+            rotor_inertia=rotors.get(name, NOMINAL_ROTOR_INERTIA) if rotors else float(rotor_inertia),
             load_inertia=loads.get(name, 0.0),
         )
         for name, ratio, tau, q_min, q_max in _CONVENTIONS_TABLE

@@ -42,6 +42,12 @@ from firmware_emulator.disturbance_observer import DisturbanceObserver, Disturba
 from firmware_emulator.joint_config import JointConfig
 from firmware_emulator.step_response import second_order_rise_time
 
+# plain ints for the per-step path (IntFlag arithmetic costs about a µs per operation)
+_POSITION_LIMIT = int(JointStatus.POSITION_LIMIT)
+_VELOCITY_LIMIT = int(JointStatus.VELOCITY_LIMIT)
+_TORQUE_LIMIT = int(JointStatus.TORQUE_LIMIT)
+_SETPOINT_STALE = int(JointStatus.SETPOINT_STALE)
+
 
 @dataclass(frozen=True)
 class JointControlDesign:
@@ -113,8 +119,8 @@ class JointController:
         self.target_torque = 0.0
         self.reference = 0.0  # internal position reference, rad
         self._steps_since_setpoint = 0
-        self._setpoint_flags = JointStatus(0)
-        self.status = JointStatus(0)
+        self._setpoint_flags = 0
+        self._status = 0
         self.torque = 0.0  # last applied output, N·m
 
     def set_mode(self, mode: ControlMode, position: float) -> None:
@@ -134,7 +140,7 @@ class JointController:
     def _hold_at(self, position: float) -> None:
         self.target_velocity = self.target_torque = 0.0
         self.target_position = self.reference = min(max(position, self.joint.position_min), self.joint.position_max)
-        self._setpoint_flags = JointStatus(0)
+        self._setpoint_flags = 0
         self._steps_since_setpoint = 0
 
     def set_setpoint(self, position: float = 0.0, velocity: float = 0.0, torque: float = 0.0) -> JointStatus:
@@ -143,17 +149,17 @@ class JointController:
         The meaning of ``torque`` depends on the mode: feed-forward (POSITION, VELOCITY) or the command itself.
         """
         joint = self.joint
-        flags = JointStatus(0)
+        flags = 0
         if position < joint.position_min or position > joint.position_max:
             position = min(max(position, joint.position_min), joint.position_max)
-            flags |= JointStatus.POSITION_LIMIT
+            flags |= _POSITION_LIMIT
         if abs(velocity) > joint.velocity_max:
             velocity = math.copysign(joint.velocity_max, velocity)
-            flags |= JointStatus.VELOCITY_LIMIT
+            flags |= _VELOCITY_LIMIT
         self.target_position, self.target_velocity, self.target_torque = position, velocity, torque
         self._steps_since_setpoint = 0
         self._setpoint_flags = flags
-        return flags
+        return JointStatus(flags)
 
     def update(self, position: float, velocity: float, torque_scale: float = 1.0, derating: float = 1.0) -> float:
         """One control period from the measured joint ``position`` (rad) and ``velocity`` (rad/s).
@@ -187,23 +193,23 @@ class JointController:
         limit = self.joint.torque_limit(velocity, command, derating)
         if abs(command) > limit:
             command = math.copysign(limit, command)
-            flags |= JointStatus.TORQUE_LIMIT
+            flags |= _TORQUE_LIMIT
         self.torque = command * torque_scale
-        self.status = flags
+        self._status = flags
         return self.torque
 
-    def _advance_reference(self) -> JointStatus:
+    def _advance_reference(self) -> int:
         """Move the position reference toward the (extrapolated) target at most at the joint speed limit."""
         steps = min(self._steps_since_setpoint, self._max_extrapolation_steps)
-        flags = JointStatus(0)
+        flags = 0
         if self._steps_since_setpoint > self._max_extrapolation_steps:
-            flags |= JointStatus.SETPOINT_STALE
+            flags |= _SETPOINT_STALE
         desired = self.target_position + self.target_velocity * steps * self._dt
         desired = min(max(desired, self.joint.position_min), self.joint.position_max)
         change = desired - self.reference
         if abs(change) > self._max_step:
             change = math.copysign(self._max_step, change)
-            flags |= JointStatus.VELOCITY_LIMIT
+            flags |= _VELOCITY_LIMIT
         self.reference += change
         return flags
 
@@ -213,6 +219,11 @@ class JointController:
         return design.coulomb_friction * math.tanh(velocity / design.friction_velocity) + (
             design.viscous_friction * velocity
         )
+
+    @property
+    def status(self) -> JointStatus:
+        """Limit bits of the last :meth:`update` (POSITION/VELOCITY/TORQUE_LIMIT, SETPOINT_STALE)."""
+        return JointStatus(self._status)
 
     @property
     def disturbance(self) -> float:

@@ -30,7 +30,7 @@ def plant_for(joint=KNEE, **kwargs) -> SimulatedJoint:
 def run_position_step(design: JointControlDesign, plant: SimulatedJoint, step: float, duration: float = 0.6):
     """Hold 0 for 0.1 s, then a position step at the host rate; returns (time after step, positions)."""
     ctrl = JointController(KNEE, design)
-    enc = EncoderEvaluator(EncoderConfig(KNEE.radians_per_count))
+    enc = EncoderEvaluator(EncoderConfig(KNEE.gear_ratio))
     ctrl.set_mode(ControlMode.POSITION, 0.0)
     n0, n = round(0.1 / T), round(duration / T)
     positions = np.empty(n)
@@ -64,14 +64,16 @@ def test_without_friction_observer_friction_leaves_an_error():
     step = 0.02
     with_obs = run_position_step(JointControlDesign(), plant_for(), step)[1]
     without = run_position_step(JointControlDesign(friction_observer=False), plant_for(), step)[1]
+    coulomb_band = plant_for().coulomb / JointController(KNEE).gains.kp  # PD stops where |K_p e| ≤ F_c
     assert abs(with_obs[-1] - step) <= 2 * KNEE.radians_per_count
-    assert abs(without[-1] - step) > 0.1 * step  # stuck in the Coulomb band |e| ≤ F_c/K_p = 0.35 step
+    assert abs(without[-1] - step) > 0.25 * coulomb_band  # measured 0.30 band = 20 counts
+    assert abs(without[-1] - step) > 5 * abs(with_obs[-1] - step)
 
 
 def test_velocity_mode_tracks_the_setpoint_despite_friction():
     ctrl = JointController(KNEE)
     plant = plant_for(load=-10.0)
-    enc = EncoderEvaluator(EncoderConfig(KNEE.radians_per_count))
+    enc = EncoderEvaluator(EncoderConfig(KNEE.gear_ratio))
     ctrl.set_mode(ControlMode.VELOCITY, 0.0)
     ctrl.set_setpoint(velocity=1.0)
     speeds = []
@@ -103,7 +105,7 @@ def test_velocity_is_limited_to_the_rotor_speed_limit():
 
     ctrl = JointController(KNEE, replace(JointControlDesign(), bandwidth_hz=5.0))
     plant = plant_for(coulomb=0.5, viscous=0.0)
-    enc = EncoderEvaluator(EncoderConfig(KNEE.radians_per_count))
+    enc = EncoderEvaluator(EncoderConfig(KNEE.gear_ratio))
     ctrl.set_mode(ControlMode.POSITION, 0.0)
     ctrl.set_setpoint(position=1.5)
     seen, speeds = JointStatus(0), []
