@@ -1,0 +1,3 @@
+from bench.plant.process import main
+
+raise SystemExit(main())

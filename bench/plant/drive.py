@@ -1,0 +1,191 @@
+"""The joint drives: amplifier, DC motor and Harmonic Drive gear, with the limits of eq. 2 and eq. 3.
+
+MJCF carries the gear ratio (actuator ``gear``), the reflected rotor inertia (``armature``) and the peak motor
+torque (``ctrlrange``); this module adds what MJCF cannot express: the motor's speed-torque line (supply
+voltage), the 12000 rpm rotor-speed limit (eq. 2), a two-node winding/housing temperature model whose winding
+temperature derates the torque limit (eq. 3: lambda_max(q_dot, T)), and the time-variant gear friction
+(section III-C), which it writes into MuJoCo's ``dof_frictionloss`` (Coulomb) and ``dof_damping`` (viscous).
+
+Motor data: maxon RE 40, 150 W, 48 V winding (catalogue, order no. 148877), the same motor on every joint
+(assumed; the paper names only the encoders). Harmonic Drive sizes per joint: see ``DRIVES`` and johnnie.xml.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+RPM = 2.0 * np.pi / 60.0
+
+
+@dataclass(frozen=True)
+class MotorData:
+    """DC motor catalogue data (SI)."""
+
+    torque_constant: float = 0.0603  # N m / A (= back-EMF constant in V s / rad)
+    terminal_resistance: float = 1.16  # ohm at 25 degC
+    resistance_tempco: float = 0.0039  # 1/K, copper
+    rotor_inertia: float = 134e-7  # kg m^2
+    max_speed: float = 12000.0 * RPM  # rad/s, eq. 2
+    thermal_resistance_winding_housing: float = 1.93  # K/W
+    thermal_resistance_housing_ambient: float = 4.65  # K/W
+    thermal_time_constant_winding: float = 41.6  # s
+    thermal_time_constant_motor: float = 1120.0  # s
+    max_winding_temperature: float = 155.0  # degC
+
+
+RE40 = MotorData()
+
+WAVE_GENERATOR_INERTIA = {14: 0.033e-4, 17: 0.079e-4, 20: 0.193e-4, 25: 0.413e-4}
+"""Harmonic Drive HFUC wave generator inertia [kg m^2] by size (catalogue)."""
+
+
+@dataclass(frozen=True)
+class DriveData:
+    """One joint's drive: gear ratio N, peak joint torque tau_max (docs/conventions.md), gear size, friction."""
+
+    ratio: int
+    tau_max: float  # N m, joint side
+    gear_size: int
+    coulomb: float  # N m, joint side, initial value
+    viscous: float  # N m s / rad, joint side, initial value
+
+    @property
+    def armature(self) -> float:
+        """Rotor plus wave-generator inertia reflected to the joint, (J_rotor + J_wg) N^2 [kg m^2]."""
+        return (RE40.rotor_inertia + WAVE_GENERATOR_INERTIA[self.gear_size]) * self.ratio**2
+
+
+def _drive(ratio: int, tau_max: float, size: int) -> DriveData:
+    return DriveData(ratio, tau_max, size, coulomb=0.03 * tau_max, viscous=0.5 if size >= 20 else 0.2)
+
+
+_LEG = {
+    "hip_yaw": _drive(100, 40.0, 20),
+    "hip_roll": _drive(160, 100.0, 25),
+    "hip_pitch": _drive(100, 120.0, 25),
+    "knee": _drive(100, 120.0, 25),
+    "ankle_pitch": _drive(100, 80.0, 20),
+    "ankle_roll": _drive(100, 60.0, 20),
+}
+DRIVES: dict[str, DriveData] = {
+    **{f"{j}_{s}": d for s in "lr" for j, d in _LEG.items()},
+    "pelvis_yaw": _drive(100, 30.0, 17),
+    **{f"shoulder_{a}_{s}": _drive(100, 20.0, 14) for s in "lr" for a in ("pitch", "roll")},
+}
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """Amplifier and thermal environment."""
+
+    supply_voltage: float = 48.0  # V
+    ambient_temperature: float = 25.0  # degC
+    derating_start: float = 125.0  # degC: above it the torque limit falls linearly to 0 at the winding maximum
+
+
+@dataclass(frozen=True)
+class GearFriction:
+    """Gear friction at the joint: Coulomb [N m] and viscous [N m s/rad]."""
+
+    coulomb: float
+    viscous: float
+
+
+FrictionSchedule = Callable[[int], Mapping[str, GearFriction]]
+"""t_ns -> the friction of the joints that change at that time (time-variant gear friction, section III-C)."""
+
+
+@dataclass
+class DriveState:
+    """Per-joint drive outputs of the last step and the thermal state."""
+
+    motor_torque: np.ndarray  # N m at the rotor
+    current: np.ndarray  # A
+    winding_temperature: np.ndarray  # degC
+    housing_temperature: np.ndarray  # degC
+    torque_limited: np.ndarray  # bool: eq. 3 clamp active
+    speed_limited: np.ndarray  # bool: eq. 2 clamp active
+
+
+@dataclass
+class Drives:
+    """The 17 drives in ``joint_names`` order: joint torque command -> motor torque for MuJoCo's ``ctrl``."""
+
+    joint_names: Sequence[str]
+    config: DriveConfig = field(default_factory=DriveConfig)
+    motor: MotorData = RE40
+
+    def __post_init__(self) -> None:
+        data = [DRIVES[j] for j in self.joint_names]
+        self.ratio = np.array([d.ratio for d in data], dtype=float)
+        self.peak_motor_torque = np.array([d.tau_max / d.ratio for d in data])
+        n = len(data)
+        t_amb = self.config.ambient_temperature
+        self.state = DriveState(
+            motor_torque=np.zeros(n),
+            current=np.zeros(n),
+            winding_temperature=np.full(n, t_amb),
+            housing_temperature=np.full(n, t_amb),
+            torque_limited=np.zeros(n, bool),
+            speed_limited=np.zeros(n, bool),
+        )
+        m = self.motor
+        self._c_winding = m.thermal_time_constant_winding / m.thermal_resistance_winding_housing
+        self._c_housing = m.thermal_time_constant_motor / m.thermal_resistance_housing_ambient
+        self.prepare_tick()
+
+    def prepare_tick(self) -> None:
+        """Refresh the temperature-dependent winding resistance and derated peak torque (they change slowly)."""
+        m, cfg = self.motor, self.config
+        self._resistance = self.resistance()
+        span = m.max_winding_temperature - cfg.derating_start
+        derate = np.clip((m.max_winding_temperature - self.state.winding_temperature) / span, 0.0, 1.0)
+        self._peak = self.peak_motor_torque * derate
+
+    def resistance(self) -> np.ndarray:
+        """Winding resistance at the present winding temperature [ohm]."""
+        m = self.motor
+        return m.terminal_resistance * (1.0 + m.resistance_tempco * (self.state.winding_temperature - 25.0))
+
+    def torque_limits(self, rotor_speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Motor torque bounds lambda_min, lambda_max [N m] of eq. 3 at ``rotor_speed`` [rad/s].
+
+        The speed-torque line (U = R i + k omega within +-U_supply), the peak torque tau_max / N, the thermal
+        derating of the peak above ``derating_start``, and eq. 2: at or above the rotor-speed limit no torque
+        that would accelerate the rotor further.
+        """
+        m, k = self.motor, self.motor.torque_constant
+        emf = k * rotor_speed
+        u = self.config.supply_voltage
+        upper = np.minimum(k * (u - emf) / self._resistance, self._peak)
+        lower = np.maximum(k * (-u - emf) / self._resistance, -self._peak)
+        if np.any(np.abs(rotor_speed) >= m.max_speed):
+            upper = np.where(rotor_speed >= m.max_speed, np.minimum(upper, 0.0), upper)
+            lower = np.where(rotor_speed <= -m.max_speed, np.maximum(lower, 0.0), lower)
+        return lower, upper
+
+    def motor_torque(self, joint_torque: np.ndarray, enable: np.ndarray, joint_speed: np.ndarray) -> np.ndarray:
+        """Motor torque [N m] the amplifiers deliver for a joint torque command, limited by eq. 2-3."""
+        rotor_speed = self.ratio * joint_speed
+        demand = np.where(enable, joint_torque / self.ratio, 0.0)
+        lower, upper = self.torque_limits(rotor_speed)
+        torque = np.clip(demand, lower, upper)
+        s = self.state
+        s.motor_torque = torque
+        s.current = torque / self.motor.torque_constant
+        s.torque_limited = torque != demand
+        s.speed_limited = np.abs(rotor_speed) >= self.motor.max_speed
+        return torque
+
+    def advance_thermal(self, dt: float) -> None:
+        """Integrate the winding/housing temperatures over ``dt`` [s] with the present current (I^2 R heating)."""
+        m, s = self.motor, self.state
+        heat = s.current**2 * self.resistance()
+        to_housing = (s.winding_temperature - s.housing_temperature) / m.thermal_resistance_winding_housing
+        to_ambient = (s.housing_temperature - self.config.ambient_temperature) / m.thermal_resistance_housing_ambient
+        s.winding_temperature = s.winding_temperature + dt * (heat - to_housing) / self._c_winding
+        s.housing_temperature = s.housing_temperature + dt * (to_housing - to_ambient) / self._c_housing
+        self.prepare_tick()

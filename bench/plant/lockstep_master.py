@@ -1,0 +1,124 @@
+"""Master side of the lockstep clock (protocol in ``canbus.lockstep_clock``): the plant hands out virtual time."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import selectors
+import socket
+import time
+from collections.abc import Iterable
+
+from canbus.lockstep_clock import (
+    LockstepError,
+    MessageType,
+    Tick,
+    decode_ack,
+    encode_tick,
+    recv_message,
+    send_message,
+)
+
+
+class FollowerDisconnected(LockstepError):
+    """A follower closed its connection before the run was over."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(f"lockstep follower {name!r} disconnected")
+        self.follower = name
+
+
+class LockstepMaster:
+    """Listens on ``path``; ``wait_for_followers()``, then one ``tick(k, t_ns)`` per tick, then ``stop()``."""
+
+    def __init__(self, path: str, followers: Iterable[str], timeout_s: float = 60.0) -> None:
+        self.path = path
+        self.expected = set(followers)
+        self.timeout_s = timeout_s
+        self.peers: dict[str, bytes] = {}
+        self._conns: dict[str, socket.socket] = {}
+        self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._listener.bind(path)
+        self._listener.listen(len(self.expected) + 4)
+
+    def wait_for_followers(self) -> None:
+        """Block until every expected follower has connected and registered."""
+        deadline = time.monotonic() + self.timeout_s
+        while set(self._conns) != self.expected:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                missing = sorted(self.expected - set(self._conns))
+                raise LockstepError(f"lockstep followers never registered: {', '.join(missing)}")
+            self._listener.settimeout(remaining)
+            try:
+                conn, _ = self._listener.accept()
+            except TimeoutError:
+                continue
+            conn.settimeout(remaining)
+            msg = recv_message(conn)
+            conn.settimeout(None)
+            if msg is None or msg[0] is not MessageType.REGISTER:
+                conn.close()
+                continue
+            name = msg[1].decode()
+            if name not in self.expected or name in self._conns:
+                conn.close()
+                raise LockstepError(f"unexpected or duplicate lockstep follower {name!r}")
+            self._conns[name] = conn
+
+    def tick(self, k: int, t_ns: int) -> dict[str, bytes]:
+        """Send TICK(k, t_ns, last acks) to every follower and block until all have acked; returns the acks."""
+        body = encode_tick(Tick(k, t_ns, self.peers))
+        for name, conn in self._conns.items():
+            try:
+                send_message(conn, MessageType.TICK, body)
+            except OSError:
+                raise FollowerDisconnected(name) from None
+        self.peers = self._collect_acks(k)
+        return self.peers
+
+    def _collect_acks(self, k: int) -> dict[str, bytes]:
+        acks: dict[str, bytes] = {}
+        with selectors.DefaultSelector() as sel:
+            for name, conn in self._conns.items():
+                sel.register(conn, selectors.EVENT_READ, name)
+            while len(acks) < len(self._conns):
+                events = sel.select(self.timeout_s)
+                if not events:
+                    late = sorted(set(self._conns) - set(acks))
+                    raise LockstepError(f"no ACK for tick {k} within {self.timeout_s} s from {', '.join(late)}")
+                for key, _ in events:
+                    name = key.data
+                    try:
+                        msg = recv_message(key.fileobj)  # type: ignore[arg-type]
+                    except OSError:
+                        msg = None
+                    if msg is None:
+                        raise FollowerDisconnected(name)
+                    kind, body = msg
+                    acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
+                    if acked != k:
+                        raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
+                    acks[name] = payload
+                    sel.unregister(key.fileobj)
+        return acks
+
+    def stop(self) -> None:
+        """Tell every follower the run is over (followers already gone are ignored)."""
+        for conn in self._conns.values():
+            with contextlib.suppress(OSError):
+                send_message(conn, MessageType.STOP)
+
+    def close(self) -> None:
+        for conn in self._conns.values():
+            conn.close()
+        self._conns.clear()
+        self._listener.close()
+        if os.path.exists(self.path):
+            os.unlink(self.path)
+
+    def __enter__(self) -> LockstepMaster:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,75 @@
+"""The plant process: ``python -m bench.plant --clock lockstep --socket PATH --follower hip_l ... --duration 2``.
+
+Creates one shared-memory region per board (``<prefix>_<board>``), runs the chosen clock for the duration and
+prints a one-line JSON summary. ``bench.cli`` will wrap this as a subcommand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+
+from bench.plant.harness import PlantRunner, PlantWiring
+from bench.plant.lockstep_master import LockstepMaster
+from bench.plant.plant import TICK_NS, Plant, PlantConfig
+from bench.plant.sensors import SensorConfig
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m bench.plant", description=__doc__)
+    ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--socket", help="lockstep master's Unix socket path (lockstep clock)")
+    ap.add_argument("--follower", action="append", default=[], help="a lockstep follower to wait for (repeat)")
+    ap.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--region-prefix", default=f"johnnie_{os.getpid()}", help="shared-memory name prefix")
+    ap.add_argument("--ideal-sensors", action="store_true", help="no sensor noise and no gyro bias")
+    ap.add_argument("--pd-hold", action="store_true", help="hold the standing pose by joint PD (no boards)")
+    ap.add_argument("--knee", type=float, default=0.4, help="knee angle of the standing start [rad]")
+    ap.add_argument("--record", help="write the trajectory (npz) for the renderer here")
+    ap.add_argument("--record-every", type=int, default=83, help="ticks between recorded states (33 ms)")
+    return ap.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.follower and not args.socket:
+        print("--follower needs --socket", file=sys.stderr)
+        return 2
+    sensors = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
+    plant = Plant(PlantConfig(seed=args.seed, sensors=sensors))
+    hold = plant.reset_standing(args.knee)
+    ticks = round(args.duration * 1e9 / TICK_NS)
+    master = None
+    with PlantWiring(args.region_prefix) as wiring:
+        try:
+            if args.clock == "lockstep" and args.socket:
+                master = LockstepMaster(args.socket, args.follower)
+                master.wait_for_followers()
+            runner = PlantRunner(
+                plant,
+                wiring,
+                master,
+                hold if args.pd_hold else None,
+                record_every=args.record_every if args.record else 0,
+            )
+            run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime
+            result = run(ticks)
+        finally:
+            if master is not None:
+                master.close()
+    if args.record:
+        result.trajectory.save(args.record)
+    truth = plant.ground_truth()
+    summary = {
+        "ticks": result.ticks,
+        "t_ns": plant.t_ns,
+        "wall_s": round(result.wall_s, 3),
+        "late_ticks": result.late_ticks,
+        "base_position": [round(float(v), 6) for v in truth.base_position],
+    }
+    print(json.dumps(summary))
+    return 0

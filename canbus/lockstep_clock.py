@@ -1,0 +1,164 @@
+"""The lockstep clock: virtual time handed out by a master (the plant) to its followers (boards, host, logger).
+
+Protocol over a Unix domain stream socket; every message is ``!I`` length (of what follows), ``!B`` type, body:
+
+* REGISTER  follower -> master, body = name (UTF-8), once after connecting.
+* TICK      master -> follower, body = ``!qqH`` (k, t_ns, number of peers), then per peer (sorted by name)
+            ``!H`` name length, name, ``!I`` payload length, payload. t_k = k * 400_000 ns. ``peers`` are the
+            payloads every follower acked in the previous tick (empty at the first tick), so followers can tell
+            each other how much they did (the CAN layer announces the frames each node sent).
+* ACK       follower -> master, body = ``!q`` k, then the opaque payload.
+* STOP      master -> follower, empty body: the run is over.
+
+Per tick the master first writes the sensor values for t_k, then sends TICK to every follower; each follower does
+its work for t_k and ACKs; when every ACK is in, the master reads the commands and steps the plant. All I/O is
+blocking (the bench runs ~10 processes on 2 cores: nobody spins).
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+import time
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+TICK_NS = 400_000
+
+_HEADER = struct.Struct("!IB")
+_TICK = struct.Struct("!qqH")
+_ACK = struct.Struct("!q")
+_NAME_LEN = struct.Struct("!H")
+_PAYLOAD_LEN = struct.Struct("!I")
+
+
+class MessageType(IntEnum):
+    REGISTER = 1
+    TICK = 2
+    ACK = 3
+    STOP = 4
+
+
+class LockstepError(RuntimeError):
+    """The lockstep protocol broke (unexpected message, peer gone, timeout)."""
+
+
+@dataclass(frozen=True)
+class Tick:
+    """Tick k at virtual time t_ns, with the payloads every follower acked at tick k - 1."""
+
+    k: int
+    t_ns: int
+    peers: dict[str, bytes] = field(default_factory=dict)
+
+
+def send_message(sock: socket.socket, kind: MessageType, body: bytes = b"") -> None:
+    sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
+
+
+def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
+    chunks, got = [], 0
+    while got < n:
+        chunk = sock.recv(n - got)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
+def recv_message(sock: socket.socket) -> tuple[MessageType, bytes] | None:
+    """The next message, or None if the peer closed the connection."""
+    head = _recv_exact(sock, _HEADER.size)
+    if head is None:
+        return None
+    length, kind = _HEADER.unpack(head)
+    body = _recv_exact(sock, length - 1) if length > 1 else b""
+    if body is None:
+        return None
+    return MessageType(kind), body
+
+
+def encode_tick(tick: Tick) -> bytes:
+    parts = [_TICK.pack(tick.k, tick.t_ns, len(tick.peers))]
+    for name in sorted(tick.peers):
+        raw = name.encode()
+        parts += [_NAME_LEN.pack(len(raw)), raw, _PAYLOAD_LEN.pack(len(tick.peers[name])), tick.peers[name]]
+    return b"".join(parts)
+
+
+def decode_tick(body: bytes) -> Tick:
+    k, t_ns, count = _TICK.unpack_from(body)
+    pos, peers = _TICK.size, {}
+    for _ in range(count):
+        (n,) = _NAME_LEN.unpack_from(body, pos)
+        pos += _NAME_LEN.size
+        name = body[pos : pos + n].decode()
+        pos += n
+        (p,) = _PAYLOAD_LEN.unpack_from(body, pos)
+        pos += _PAYLOAD_LEN.size
+        peers[name] = body[pos : pos + p]
+        pos += p
+    return Tick(k, t_ns, peers)
+
+
+def encode_ack(k: int, payload: bytes) -> bytes:
+    return _ACK.pack(k) + payload
+
+
+def decode_ack(body: bytes) -> tuple[int, bytes]:
+    (k,) = _ACK.unpack_from(body)
+    return k, body[_ACK.size :]
+
+
+class LockstepClock:
+    """Follower side: connect to the master at ``path`` and register as ``name``.
+
+    Usage: ``while (tick := clock.wait_tick()) is not None: work(tick.t_ns); clock.ack(payload)``.
+    """
+
+    def __init__(self, path: str, name: str, connect_timeout_s: float = 10.0) -> None:
+        self.name = name
+        self._pending: int | None = None
+        self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        deadline = time.monotonic() + connect_timeout_s
+        while True:
+            try:
+                self._sock.connect(path)
+                break
+            except (FileNotFoundError, ConnectionRefusedError):
+                if time.monotonic() > deadline:
+                    self._sock.close()
+                    raise LockstepError(f"no lockstep master at {path} after {connect_timeout_s} s") from None
+                time.sleep(0.02)  # the master is starting up
+        send_message(self._sock, MessageType.REGISTER, name.encode())
+
+    def wait_tick(self) -> Tick | None:
+        """Block until the next TICK; None after STOP (or if the master went away)."""
+        if self._pending is not None:
+            raise LockstepError(f"{self.name}: tick {self._pending} not acked yet")
+        msg = recv_message(self._sock)
+        if msg is None or msg[0] is MessageType.STOP:
+            return None
+        kind, body = msg
+        if kind is not MessageType.TICK:
+            raise LockstepError(f"{self.name}: expected TICK, got {kind.name}")
+        tick = decode_tick(body)
+        self._pending = tick.k
+        return tick
+
+    def ack(self, payload: bytes = b"") -> None:
+        """Report the work for the current tick done, with an opaque payload for the other followers."""
+        if self._pending is None:
+            raise LockstepError(f"{self.name}: ack without a tick")
+        send_message(self._sock, MessageType.ACK, encode_ack(self._pending, payload))
+        self._pending = None
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def __enter__(self) -> LockstepClock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

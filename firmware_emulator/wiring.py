@@ -1,0 +1,251 @@
+"""The wires between the plant and the emulated boards: one shared-memory region per board.
+
+On the robot each board is wired to its motors' amplifiers and encoders, the ankle ("shank") boards also to the
+foot's six-axis force/torque sensor, and the orientation sensor's microcontroller to its gyros and
+accelerometers (docs/conventions.md, "Boards"). The bench replaces those wires by one
+``multiprocessing.shared_memory`` region per board, created by the plant, attached by the board process.
+
+A region holds two blocks, each guarded by a sequence lock so that a reader in another process never sees a torn
+update (realtime clock; under the lockstep clock the tick protocol already orders writer and reader):
+
+* sensors (written by the plant): tick, t_ns, per joint the motor-shaft encoder count (int64, 2000 per motor
+  revolution, zero at the reference), the reference-mark bit and the motor current [A]; for shank boards the raw
+  foot wrench (Fx, Fy, Fz [N], Tx, Ty, Tz [N m]: ground on foot, sensor frame); for the imu board the raw gyro
+  rates [rad/s] and the accelerometer's specific force [m/s^2], torso frame.
+* commands (written by the board): t_ns, per joint the joint torque command [N m] and the amplifier enable.
+
+This module is the single definition of the layout: the plant (bench) imports it, the firmware never imports
+bench.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from multiprocessing import resource_tracker, shared_memory
+
+import numpy as np
+
+JOINT_NAMES: tuple[str, ...] = (
+    "hip_yaw_l",
+    "hip_roll_l",
+    "hip_pitch_l",
+    "knee_l",
+    "ankle_pitch_l",
+    "ankle_roll_l",
+    "hip_yaw_r",
+    "hip_roll_r",
+    "hip_pitch_r",
+    "knee_r",
+    "ankle_pitch_r",
+    "ankle_roll_r",
+    "pelvis_yaw",
+    "shoulder_pitch_l",
+    "shoulder_roll_l",
+    "shoulder_pitch_r",
+    "shoulder_roll_r",
+)
+"""The 17 joints in the paper's order (docs/conventions.md)."""
+
+BOARD_JOINTS: dict[str, tuple[str, ...]] = {
+    "hip_l": ("hip_yaw_l", "hip_roll_l", "hip_pitch_l"),
+    "shank_l": ("knee_l", "ankle_pitch_l", "ankle_roll_l"),
+    "hip_r": ("hip_yaw_r", "hip_roll_r", "hip_pitch_r"),
+    "shank_r": ("knee_r", "ankle_pitch_r", "ankle_roll_r"),
+    "trunk": ("pelvis_yaw",),
+    "arm_l": ("shoulder_pitch_l", "shoulder_roll_l"),
+    "arm_r": ("shoulder_pitch_r", "shoulder_roll_r"),
+    "imu": (),
+}
+"""Board -> the joints it drives, in encoder-timer order (docs/conventions.md)."""
+
+BOARD_FOOT: dict[str, str] = {"shank_l": "l", "shank_r": "r"}
+"""Ankle boards -> the side of the foot F/T sensor they read."""
+
+IMU_BOARD = "imu"
+BOARD_NAMES: tuple[str, ...] = tuple(BOARD_JOINTS)
+
+_SEQ = np.dtype(np.uint64)
+_MAX_READ_TRIES = 10_000
+
+
+class TornReadError(RuntimeError):
+    """A reader kept seeing the writer mid-update (the writer died inside a write)."""
+
+
+def region_name(prefix: str, board: str) -> str:
+    """The shared-memory name of ``board``'s region for a plant started with ``prefix``."""
+    return f"{prefix}_{board}"
+
+
+def sensor_dtype(board: str) -> np.dtype:
+    """Layout of the sensor block of ``board``'s region."""
+    n = len(BOARD_JOINTS[board])
+    fields: list[tuple] = [("tick", np.int64), ("t_ns", np.int64)]
+    if n:
+        fields += [("encoder", np.int64, (n,)), ("reference", np.uint8, (n,)), ("current", np.float64, (n,))]
+    if board in BOARD_FOOT:
+        fields.append(("foot_wrench", np.float64, (6,)))
+    if board == IMU_BOARD:
+        fields += [("gyro", np.float64, (3,)), ("accel", np.float64, (3,))]
+    return np.dtype(fields, align=True)
+
+
+def command_dtype(board: str) -> np.dtype:
+    """Layout of the command block of ``board``'s region."""
+    n = len(BOARD_JOINTS[board])
+    fields: list[tuple] = [("t_ns", np.int64)]
+    if n:
+        fields += [("torque", np.float64, (n,)), ("enable", np.uint8, (n,))]
+    return np.dtype(fields, align=True)
+
+
+@dataclass(frozen=True)
+class BoardSensors:
+    """What a board's wires carry at one instant (arrays are copies; empty for boards without joints)."""
+
+    tick: int
+    t_ns: int
+    encoder_counts: np.ndarray  # int64, counts
+    reference_mark: np.ndarray  # bool
+    motor_current: np.ndarray  # A
+    foot_wrench: np.ndarray | None = None  # Fx, Fy, Fz [N], Tx, Ty, Tz [N m]
+    gyro: np.ndarray | None = None  # rad/s, torso frame
+    accel: np.ndarray | None = None  # m/s^2, torso frame
+
+
+@dataclass(frozen=True)
+class BoardCommands:
+    """What a board drives onto its amplifiers: joint torque command [N m] and enable, per joint."""
+
+    joint_torque: np.ndarray
+    amplifier_enable: np.ndarray
+    t_ns: int = 0
+
+
+def _padded(nbytes: int) -> int:
+    return (nbytes + 7) // 8 * 8
+
+
+class _SeqlockBlock:
+    """One structured record behind a sequence counter (odd while the single writer is inside a write)."""
+
+    def __init__(self, buf: memoryview, offset: int, dtype: np.dtype) -> None:
+        self.seq = np.ndarray((1,), dtype=_SEQ, buffer=buf, offset=offset)
+        self.record = np.ndarray((1,), dtype=dtype, buffer=buf, offset=offset + _SEQ.itemsize)
+
+    @staticmethod
+    def size(dtype: np.dtype) -> int:
+        return _SEQ.itemsize + _padded(dtype.itemsize)
+
+    def write(self, values: dict[str, object]) -> None:
+        self.seq[0] += 1
+        for key, value in values.items():
+            self.record[key][0] = value
+        self.seq[0] += 1
+
+    def read(self) -> np.void:
+        for _ in range(_MAX_READ_TRIES):
+            before = int(self.seq[0])
+            if before & 1:
+                os.sched_yield()
+                continue
+            snapshot = self.record[0].copy()
+            if int(self.seq[0]) == before:
+                return snapshot
+        raise TornReadError("sequence counter never settled")
+
+
+class BoardWiring:
+    """One board's region. The plant ``create``s it and writes sensors; the board ``attach``es and writes commands.
+
+    Memory ordering: the sequence lock relies on stores becoming visible in program order (x86-64 TSO), which
+    holds for the numpy element stores used here.
+    """
+
+    def __init__(self, shm: shared_memory.SharedMemory, board: str, owner: bool) -> None:
+        self.board = board
+        self.joints = BOARD_JOINTS[board]
+        self.region_name = shm.name
+        self._shm = shm
+        self._owner = owner
+        s_dtype, c_dtype = sensor_dtype(board), command_dtype(board)
+        self._sensors = _SeqlockBlock(shm.buf, 0, s_dtype)
+        self._commands = _SeqlockBlock(shm.buf, _SeqlockBlock.size(s_dtype), c_dtype)
+
+    @staticmethod
+    def region_size(board: str) -> int:
+        return _SeqlockBlock.size(sensor_dtype(board)) + _SeqlockBlock.size(command_dtype(board))
+
+    @classmethod
+    def create(cls, region_name: str, board: str) -> BoardWiring:
+        """Plant side: create (zero-filled) the region of ``board``."""
+        shm = shared_memory.SharedMemory(region_name, create=True, size=cls.region_size(board))
+        shm.buf[:] = bytes(shm.size)
+        return cls(shm, board, owner=True)
+
+    @classmethod
+    def attach(cls, region_name: str, board: str) -> BoardWiring:
+        """Board side: attach to the region the plant created; the plant stays its only owner."""
+        shm = shared_memory.SharedMemory(region_name, create=False)
+        # Python < 3.13 registers attached segments too and would unlink them when this process exits.
+        resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
+        if shm.size < cls.region_size(board):
+            shm.close()
+            raise ValueError(f"region {region_name!r} is too small for board {board!r}")
+        return cls(shm, board, owner=False)
+
+    def read_sensors(self) -> BoardSensors:
+        """The latest sensor values the plant wrote (never a torn update)."""
+        r = self._sensors.read()
+        n = len(self.joints)
+        names = r.dtype.names
+        return BoardSensors(
+            tick=int(r["tick"]),
+            t_ns=int(r["t_ns"]),
+            encoder_counts=np.array(r["encoder"]) if n else np.zeros(0, np.int64),
+            reference_mark=np.array(r["reference"], dtype=bool) if n else np.zeros(0, bool),
+            motor_current=np.array(r["current"]) if n else np.zeros(0),
+            foot_wrench=np.array(r["foot_wrench"]) if "foot_wrench" in names else None,
+            gyro=np.array(r["gyro"]) if "gyro" in names else None,
+            accel=np.array(r["accel"]) if "accel" in names else None,
+        )
+
+    def write_sensors(self, sensors: BoardSensors) -> None:
+        """Plant side: publish one sample."""
+        values: dict[str, object] = {"tick": sensors.tick, "t_ns": sensors.t_ns}
+        if self.joints:
+            values.update(
+                encoder=sensors.encoder_counts, reference=sensors.reference_mark, current=sensors.motor_current
+            )
+        if self.board in BOARD_FOOT:
+            values["foot_wrench"] = sensors.foot_wrench
+        if self.board == IMU_BOARD:
+            values.update(gyro=sensors.gyro, accel=sensors.accel)
+        self._sensors.write(values)
+
+    def write_commands(self, joint_torque: np.ndarray, amplifier_enable: np.ndarray, t_ns: int = 0) -> None:
+        """Board side: drive the amplifiers with joint torques [N m] (in ``self.joints`` order)."""
+        if not self.joints:
+            raise ValueError(f"board {self.board!r} drives no joints")
+        self._commands.write({"t_ns": t_ns, "torque": joint_torque, "enable": amplifier_enable})
+
+    def read_commands(self) -> BoardCommands:
+        """Plant side: the board's latest commands (zero torque, disabled before the first write)."""
+        r = self._commands.read()
+        if not self.joints:
+            return BoardCommands(np.zeros(0), np.zeros(0, bool), int(r["t_ns"]))
+        return BoardCommands(np.array(r["torque"]), np.array(r["enable"], dtype=bool), int(r["t_ns"]))
+
+    def close(self) -> None:
+        """Detach; the owner (plant) also removes the region."""
+        self._sensors = self._commands = None  # type: ignore[assignment]
+        self._shm.close()
+        if self._owner:
+            self._shm.unlink()
+
+    def __enter__(self) -> BoardWiring:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
