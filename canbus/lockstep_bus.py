@@ -1,0 +1,127 @@
+"""A node's CAN buses in lockstep: real frames over the real transport, delivered in virtual time.
+
+Every frame really travels over the transport (SocketCAN, the UDP fallback, hardware), but *when* a node sees
+it is decided by :class:`canbus.bus_timing.BusTimingModel`, which every node of a bus runs identically. The
+plant's lockstep clock (:mod:`canbus.lockstep_clock`) provides the ticks; each node acknowledges a tick with
+the number of frames it sent on each bus during it, and the clock hands those counts to every node with the
+next tick. A node then reads exactly that many frames from each of its buses (frames sent in tick k−1 by the
+others), queues them at t_{k−1} in its bus models, advances the models to t_k and processes what was delivered.
+Same seed and configuration ⇒ the same frames, in the same order, with the same virtual timestamps.
+
+Frames queued in tick k are delivered at the earliest in tick k+1 (like a board polling its CAN mailbox in its
+periodic task), at the end of their transmission.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import can
+
+from canbus.bus_timing import BusTimingModel, Delivery, arbitration_key
+from canbus.frame import Frame
+from canbus.lockstep_clock import LockstepError, Tick
+from canbus.transport import receive
+
+RECEIVE_TIMEOUT_S = 10.0
+
+
+class ClockLike(Protocol):
+    """What :class:`canbus.lockstep_clock.LockstepClock` offers a follower."""
+
+    def wait_tick(self) -> Tick | None: ...
+    def ack(self, payload: bytes = b"") -> None: ...
+
+
+def pack_counts(counts: list[int]) -> bytes:
+    """The ack payload: frames sent per bus index during the tick."""
+    return struct.pack(f"<{len(counts)}H", *counts)
+
+
+def unpack_counts(payload: bytes) -> list[int]:
+    return list(struct.unpack(f"<{len(payload) // 2}H", payload[: len(payload) // 2 * 2]))
+
+
+@dataclass(frozen=True)
+class BusPort:
+    """One bus of the node: its logical name, index in the matrix, python-can bus and bit rate."""
+
+    name: str
+    index: int
+    bus: can.BusABC
+    bitrate: int
+
+
+class LockstepBuses:
+    """The buses of node ``node`` driven by a lockstep clock."""
+
+    def __init__(self, node: str, clock: ClockLike, ports: list[BusPort], bus_count: int) -> None:
+        self.node = node
+        self.clock = clock
+        self.ports = {p.name: p for p in ports}
+        self.models = {p.name: BusTimingModel(p.bitrate) for p in ports}
+        self._sent = [0] * bus_count
+        self._previous_ns: int | None = None
+        self.now_ns = 0
+        self.frames_sent = 0
+        self.frames_received = 0
+
+    def begin_tick(self) -> tuple[Tick, list[Delivery]] | None:
+        """Wait for the next tick; returns it with every frame delivered up to its time (None after STOP).
+
+        The list includes the frames this process sent (``frame.sender`` says who): a process may host several
+        nodes of one bus, and each node skips the frames it sent itself, as a CAN controller does."""
+        tick = self.clock.wait_tick()
+        if tick is None:
+            return None
+        if self._previous_ns is not None:
+            self._collect(tick)
+        self._previous_ns = self.now_ns = tick.t_ns
+        deliveries: list[Delivery] = []
+        for model in self.models.values():
+            deliveries.extend(model.advance(tick.t_ns))
+        deliveries.sort(key=lambda d: (d.end_ns, self.ports[d.frame.bus].index))
+        return tick, deliveries
+
+    def send(self, frame: Frame) -> None:
+        """Queue ``frame`` now (the current tick's time) and put it on the transport; ``frame.sender`` names the
+        sending node (default: this process's name)."""
+        port = self.ports[frame.bus]
+        frame = replace(frame, timestamp_ns=self.now_ns, sender=frame.sender or self.node)
+        port.bus.send(frame.to_message())
+        self.models[frame.bus].enqueue(frame, self.now_ns)
+        self._sent[port.index] += 1
+        self.frames_sent += 1
+
+    def end_tick(self) -> None:
+        """Acknowledge the tick with this node's frame counts."""
+        self.clock.ack(pack_counts(self._sent))
+        self._sent = [0] * len(self._sent)
+
+    def _collect(self, tick: Tick) -> None:
+        expected = [0] * len(self._sent)
+        for peer, payload in tick.peers.items():
+            if peer != self.node and payload:
+                for index, count in enumerate(unpack_counts(payload)):
+                    expected[index] += count
+        for name, port in self.ports.items():
+            frames = self._read(port, expected[port.index], tick.k)
+            for frame in sorted(frames, key=arbitration_key):
+                self.models[name].enqueue(frame, self._previous_ns)
+
+    def _read(self, port: BusPort, count: int, tick_k: int) -> list[Frame]:
+        frames: list[Frame] = []
+        deadline = time.monotonic() + RECEIVE_TIMEOUT_S
+        while len(frames) < count:
+            frame = receive(port.bus, port.name, max(0.0, deadline - time.monotonic()))
+            if frame is None:
+                raise LockstepError(
+                    f"{self.node}: bus {port.name}: {count - len(frames)} of {count} frames announced for tick "
+                    f"{tick_k - 1} never arrived within {RECEIVE_TIMEOUT_S:g} s (lost by the transport)"
+                )
+            frames.append(frame)
+        self.frames_received += count
+        return frames
