@@ -58,9 +58,8 @@ def test_a_frame_is_delivered_to_every_node_at_the_end_of_its_transmission_in_th
             ]
             if name == "host" and k == 0:
                 node.send(Frame("can0", 0x080, b"\x00\x00"))
-            if name == "board":
-                for _, frame_id, _, _ in [s for s in seen["board"] if s[0] == k and s[1] == 0x080]:
-                    node.send(Frame("can0", 0x181, bytes(8)))
+            if name == "board" and any(s[0] == k and s[1] == 0x080 for s in seen["board"]):
+                node.send(Frame("can0", 0x181, bytes(8)))
             node.end_tick()
         clock.next_tick()
     sync_end = exact_bits(0x080, b"\x00\x00") * 1_000
