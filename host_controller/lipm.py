@@ -63,24 +63,22 @@ class LipmSegment:
         return cls(t0, duration, a, zmp0, (zmp1 - zmp0) / duration, xi0, c2)
 
     @classmethod
-    def from_rest(cls, t0: float, duration: float, a: float, y1: float, zmp0: float, zmp1: float) -> LipmSegment:
-        """The solution with ẏ(t0) = 0 and y(t1) = y1 (first step: the COG starts at rest over the support
-        foot): c2 = −r/a, c1 = (ξ1 + (r/a)·sinh(aT))/cosh(aT), r the ZMP rate."""
-        r = (zmp1 - zmp0) / duration
+    def from_rest(cls, t0: float, duration: float, a: float, y1: float, v1: float) -> LipmSegment:
+        """First step: the COG starts at rest (ẏ(t0) = 0) and reaches the periodic gait's state y(t1) = y1,
+        ẏ(t1) = v1, so that the following double support runs at the periodic constant velocity. The ZMP is
+        held fixed; eq. 7 with ẏ(t0) = 0 gives c2 = 0, c1 = v1/(a·sinh(aT)), zmp = y1 − c1·cosh(aT)."""
         aT = a * duration
-        c2 = -r / a
-        c1 = (y1 - zmp1 - c2 * math.sinh(aT)) / math.cosh(aT)
-        return cls(t0, duration, a, zmp0, r, c1, c2)
+        c1 = v1 / (a * math.sinh(aT))
+        return cls(t0, duration, a, y1 - c1 * math.cosh(aT), 0.0, c1, 0.0)
 
     @classmethod
-    def to_rest(cls, t0: float, duration: float, a: float, y0: float, zmp0: float, zmp1: float) -> LipmSegment:
-        """The solution with y(t0) = y0 and ẏ(t1) = 0 (last step: the COG comes to rest over the support
-        foot): c1 = ξ0, c2 = −(r/a + c1·sinh(aT))/cosh(aT)."""
-        r = (zmp1 - zmp0) / duration
+    def to_rest(cls, t0: float, duration: float, a: float, y0: float, v0: float) -> LipmSegment:
+        """Last step, the time reverse of `from_rest`: from the periodic state y(t0) = y0, ẏ(t0) = v0 to rest
+        (ẏ(t1) = 0) about a fixed ZMP: ξ = c·cosh(a(t1 − t)), c = −v0/(a·sinh(aT)), zmp = y0 − c·cosh(aT)."""
         aT = a * duration
-        c1 = y0 - zmp0
-        c2 = -(r / a + c1 * math.sinh(aT)) / math.cosh(aT)
-        return cls(t0, duration, a, zmp0, r, c1, c2)
+        ch, sh = math.cosh(aT), math.sinh(aT)
+        c = -v0 / (a * sh)
+        return cls(t0, duration, a, y0 - c * ch, 0.0, c * ch, -c * sh)
 
     def evaluate(self, t: float) -> tuple[float, float, float, float]:
         """Position, velocity, acceleration of the COG and the ZMP at time t (τ clamped to the phase)."""

@@ -2,13 +2,14 @@
 
 x_ref = (COG xyz, upper-body rotation, swing-foot position and orientation, pelvis joint, arms). The
 horizontal COG follows the lumped-mass model (eq. 6–7, `lipm`) during single support, in the support foot's
-frame; double-support phases join consecutive single supports by fifth-order polynomials in position and
-velocity with zero acceleration at both ends, which is exactly the paper's constant velocity whenever the
-gait is periodic and a smooth blend where it is not (curves, changed steps); next to the first and the last
-single support (start and stop, COG at rest over the support foot) the blend also matches the LIPM
-acceleration. Everything else is
-a fifth-order polynomial per phase (`quintic`). Phases are rebuilt from the footstep plan, so the remaining
-plan can be changed online (`shift_remaining`).
+frame. Double supports between single supports run at constant velocity when the gait is periodic (the
+paper), at the constant acceleration that joins the two velocities where it is not (curves, changed steps):
+each single support starts where that double support arrives (`_single`). The first single support starts
+from rest and reaches the periodic state, the last one leaves it and comes to rest (ZMP fixed, `lipm`), so
+start and stop need no transition blend that could push the ZMP out of the support polygon. The start and
+stop shifts are fifth-order polynomials that also match the LIPM acceleration (continuous ZMP). Everything
+else is a fifth-order polynomial per phase (`quintic`). Phases are rebuilt from the footstep plan, so the
+remaining plan can be changed online (`shift_remaining`).
 
 Phase sequence: a double-support start shift (COG from rest in the middle of the feet over to the first
 support foot), then single supports i = 0 … n_steps, each followed by a double support, the last one a
@@ -27,7 +28,13 @@ import numpy as np
 
 from host_controller.footstep_plan import Footstep, FootstepPlan, plan_footsteps
 from host_controller.gait_parameters import GaitParameters
-from host_controller.lipm import LipmSegment, frontal_periodic, lateral_sway_segment, lipm_constant
+from host_controller.lipm import (
+    FrontalPeriodic,
+    LipmSegment,
+    frontal_periodic,
+    lateral_sway_segment,
+    lipm_constant,
+)
 from host_controller.quintic import BoundaryState, Quintic
 
 
@@ -186,39 +193,64 @@ class ReferenceGenerator:
 
     # --- construction -----------------------------------------------------------------------------------
 
-    def _frontal_travel(self, step: float) -> tuple[float, float]:
-        """(ZMP half travel e, COG travel during single support) for a step of frontal advance `step`."""
+    def _frontal_step(self, step: float) -> tuple[float, FrontalPeriodic]:
+        """(ZMP half travel e, periodic frontal solution) for a step of frontal advance `step` [m]."""
         g = self.gait
         e = math.copysign(min(g.max_zmp_half_travel, abs(step) * g.single_support_time / (2 * g.step_duration)), step)
-        fp = frontal_periodic(step, e, self.a, g.single_support_time, g.double_support_time)
-        return e, fp.travel
+        return e, frontal_periodic(step, e, self.a, g.single_support_time, g.double_support_time)
 
-    def _single(self, i: int, t0: float) -> _Single:
-        """Single support i: eq. 7 in the support foot's frame. The first one starts and the last one ends
-        with the COG at rest over the support foot (ZMP over the full travel of the adjacent step)."""
+    def _single(self, i: int, t0: float, previous: _Single | None) -> _Single:
+        """Single support i: eq. 7 in the support foot's frame, the ZMP moving from the rear to the front
+        (frontal) and fixed laterally. The first one starts at rest and reaches the periodic gait's end state,
+        so the double support after it runs at the periodic velocity; the last one takes over the state of
+        the double support before it and ends at rest. The others end at the periodic state and start where
+        the double support from `previous`, at the constant acceleration that joins the two velocities,
+        arrives: a fixed point, found by iteration (contracts by about a·T_d/2 per pass)."""
         g = self.gait
         fs = self.plan.footsteps
         before, stance, after = fs[i], fs[i + 1], fs[i + 2]
-        h = stance.heading_axis()
-        e_in, travel_in = self._frontal_travel(float(h @ (stance.position[:2] - before.position[:2])))
-        e_out, travel_out = self._frontal_travel(float(h @ (after.position[:2] - stance.position[:2])))
-        ts, td = g.single_support_time, g.double_support_time
+        h, lat = stance.heading_axis(), stance.lateral_axis()
+        e_in, fp_in = self._frontal_step(float(h @ (stance.position[:2] - before.position[:2])))
+        e_out, fp_out = self._frontal_step(float(h @ (after.position[:2] - stance.position[:2])))
+        ts, td, a = g.single_support_time, g.double_support_time, self.a
         s = 1.0 if stance.side == "left" else -1.0
-        lateral = lateral_sway_segment(t0, s * g.lateral_zmp_offset, self.a, ts, td)
-        first, last = i == 0, i == len(fs) - 3
-        if first and not last:
-            frontal = LipmSegment.from_rest(t0, ts, self.a, 0.5 * travel_out, -e_out, e_out)
-            y1 = lateral.evaluate(t0 + ts)[0]
-            lateral = LipmSegment.from_rest(t0, ts, self.a, y1, lateral.zmp0, lateral.zmp0)
-        elif last and not first:
-            frontal = LipmSegment.to_rest(t0, ts, self.a, -0.5 * travel_in, -e_in, e_in)
-            y0 = lateral.evaluate(t0)[0]
-            lateral = LipmSegment.to_rest(t0, ts, self.a, y0, lateral.zmp0, lateral.zmp0)
-        else:
-            frontal = LipmSegment.through(t0, ts, self.a, -0.5 * travel_in, 0.5 * travel_out, -e_in, e_out)
+        d = s * g.lateral_zmp_offset
+        periodic_lateral = lateral_sway_segment(t0, d, a, ts, td)
+        y0, vy0, _, _ = periodic_lateral.evaluate(t0)
+        y1, vy1, _, _ = periodic_lateral.evaluate(t0 + ts)
+        x0, vx0 = -0.5 * fp_in.travel, fp_in.double_support_speed
+        x1, vx1 = 0.5 * fp_out.travel, fp_out.double_support_speed
+        line_offset = -s * 0.5 * g.step_width
         swing = _SwingFoot.between(before, after, t0, ts, g.foot_lift)
-        return _Single(t0, ts, stance, frontal, lateral, -s * 0.5 * g.step_width, swing,
-                       float(stance.position[2]) + g.z_cog)  # fmt: skip
+        z = float(stance.position[2]) + g.z_cog
+
+        def make(frontal: LipmSegment, lateral: LipmSegment) -> _Single:
+            return _Single(t0, ts, stance, frontal, lateral, line_offset, swing, z)
+
+        def local(p: np.ndarray, v: np.ndarray) -> tuple[float, float, float, float]:
+            """World COG position and velocity in this support's (frontal, lateral) coordinates."""
+            rel = p[:2] - stance.position[:2]
+            return float(h @ rel), float(lat @ rel) - line_offset, float(h @ v[:2]), float(lat @ v[:2])
+
+        first, last = i == 0, i == len(fs) - 3
+        if previous is None or (first and not last):
+            if first and not last:
+                return make(LipmSegment.from_rest(t0, ts, a, x1, vx1), LipmSegment.from_rest(t0, ts, a, y1, vy1))
+            frontal = LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out)
+            return make(frontal, periodic_lateral)
+        p_end, v_end, _, _ = previous.cog(previous.t0 + previous.duration)
+        if last and not first:
+            x0, y0, vx0, vy0 = local(p_end + td * v_end, v_end)
+            return make(LipmSegment.to_rest(t0, ts, a, x0, vx0), LipmSegment.to_rest(t0, ts, a, y0, vy0))
+        for _ in range(50):
+            single = make(LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out),
+                          LipmSegment.through(t0, ts, a, y0, y1, d, d))  # fmt: skip
+            _, v_start, _, _ = single.cog(t0)
+            x_prev, y_prev = x0, y0
+            x0, y0, _, _ = local(p_end + 0.5 * td * (v_end + v_start), v_start)
+            if math.hypot(x0 - x_prev, y0 - y_prev) < 1e-12:
+                break
+        return single
 
     def _build(self) -> None:
         g = self.gait
@@ -226,7 +258,9 @@ class ReferenceGenerator:
         ts, td, T = g.single_support_time, g.double_support_time, g.step_duration
         fs = self.plan.footsteps
         first_ss = self.t0 + g.start_time
-        self._singles = [self._single(i, first_ss + i * T) for i in range(n_single)]
+        self._singles: list[_Single] = []
+        for i in range(n_single):
+            self._singles.append(self._single(i, first_ss + i * T, self._singles[-1] if i else None))
         starts, durations, kinds, single_of_phase = [self.t0], [g.start_time], ["start"], [-1]
         for i in range(n_single):
             if i > 0:
@@ -256,20 +290,23 @@ class ReferenceGenerator:
                 continue
             i_next = single_of_phase[k + 1] if k + 1 < len(kinds) else -1
             i_prev = single_of_phase[k - 1] if k > 0 else -1
-            # After the first and before the last single support the velocities differ from the periodic
-            # ones; there the blend also takes over the LIPM acceleration (continuous ZMP) to keep the ZMP
-            # inside the support polygon.
-            last = len(self._singles) - 1
+            # The start and stop shifts also match the LIPM acceleration of the first / last single support
+            # (continuous ZMP from standing and back). Between single supports the blend runs at the constant
+            # acceleration that joins the two velocities (the paper's constant velocity when the gait is
+            # periodic; on curves it spreads the velocity change over the whole double support).
             if kind == "start":
                 begin = rest_between(fs[0], fs[1])
-            else:
+                p, v, acc, _ = self._singles[i_next].cog(starts[k + 1])
+                end = BoundaryState(p, v, acc)
+            elif kind == "stop":
                 p, v, acc, _ = self._singles[i_prev].cog(starts[k])
-                begin = BoundaryState(p, v, acc if i_prev == 0 else np.zeros(3))
-            if kind == "stop":
+                begin = BoundaryState(p, v, acc)
                 end = rest_between(fs[-2], fs[-1])
             else:
-                p, v, acc, _ = self._singles[i_next].cog(starts[k + 1])
-                end = BoundaryState(p, v, acc if i_next == last else np.zeros(3))
+                p0, v0, _, _ = self._singles[i_prev].cog(starts[k])
+                p1, v1, _, _ = self._singles[i_next].cog(starts[k + 1])
+                mean_acc = (v1 - v0) / durations[k]
+                begin, end = BoundaryState(p0, v0, mean_acc), BoundaryState(p1, v1, mean_acc)
             blends[k] = Quintic(starts[k], durations[k], begin, end)
         self._blends = blends
         self._build_joint_patterns()

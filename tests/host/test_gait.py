@@ -77,12 +77,8 @@ def test_reference_is_continuous_and_zmp_inside_support(gait: GaitParameters) ->
         p = np.array([getattr(s, side).position for s in states])
         assert np.max(np.linalg.norm(np.diff(p, axis=0), axis=1)) < 0.01
     fs = gen.plan.footsteps
-    # The double supports right after the first and right before the last single support.
-    transitions = {2, 2 * len(gen.plan) - 6}
     for st in states:
         lf, rf = st.left_foot, st.right_foot
-        if st.phase_index in transitions:
-            continue  # known gap (reported): the start/stop blends can leave the support polygon
         if st.support is SupportPhase.DOUBLE:
             hull = Delaunay(np.vstack([_corners(_as_step(lf), foot.length_x, foot.width_y),
                                        _corners(_as_step(rf), foot.length_x, foot.width_y)]))  # fmt: skip
@@ -133,3 +129,22 @@ def test_shift_remaining_keeps_current_phase_and_moves_the_rest() -> None:
             np.testing.assert_allclose(a.left_foot.position, b.left_foot.position, atol=1e-12)
     np.testing.assert_allclose(gen.plan.footsteps[-1].position, old_last + np.array([0, 0.05, 0]))
     assert first == 3 + 3
+
+
+@pytest.mark.parametrize(
+    "gait",
+    [GaitParameters(n_steps=6), GaitParameters(n_steps=8, turn_per_step=math.pi / 16, speed=0.4, step_length=0.3)],
+    ids=["straight", "curve"],
+)
+def test_double_supports_between_steps_run_at_constant_acceleration(gait: GaitParameters) -> None:
+    """The paper's constant-velocity double support, also right after the first and right before the last
+    single support (start and stop reach the periodic state); on curves a constant acceleration."""
+    gen, states = _walk(gait)
+    kinds = gen._kinds
+    inner = [s for s in states if kinds[s.phase_index] == "double"]
+    assert {s.phase_index for s in inner} >= {2, len(kinds) - 3}
+    for phase in {s.phase_index for s in inner}:
+        acc = np.array([s.cog_acceleration for s in inner if s.phase_index == phase])
+        np.testing.assert_allclose(acc, np.broadcast_to(acc[0], acc.shape), atol=1e-6)
+        if gait.turn_per_step == 0.0:
+            np.testing.assert_allclose(acc, 0.0, atol=1e-9)

@@ -80,3 +80,19 @@ def test_through_meets_positions() -> None:
     assert seg.evaluate(1.7)[0] == pytest.approx(0.3)
     _check_eq6(seg)
     assert math.isfinite(seg.c2)
+
+
+@pytest.mark.parametrize(("y_end", "v_end"), [(0.211, 0.777), (0.0172, -0.208), (-0.05, 0.1)])
+def test_start_and_stop_segments_join_rest_and_the_periodic_state(y_end: float, v_end: float) -> None:
+    t_ss = 0.66
+    start = LipmSegment.from_rest(1.0, t_ss, A, y_end, v_end)
+    _check_eq6(start)
+    assert start.evaluate(1.0)[1] == pytest.approx(0.0, abs=1e-12)
+    assert start.evaluate(1.0 + t_ss)[:2] == pytest.approx((y_end, v_end), abs=1e-12)
+    stop = LipmSegment.to_rest(3.0, t_ss, A, -y_end, v_end)
+    _check_eq6(stop)
+    assert stop.evaluate(3.0)[:2] == pytest.approx((-y_end, v_end), abs=1e-12)
+    assert stop.evaluate(3.0 + t_ss)[1] == pytest.approx(0.0, abs=1e-12)
+    # Time reversal: stopping mirrors starting about the support foot.
+    assert stop.zmp0 == pytest.approx(-start.zmp0, abs=1e-12)
+    assert start.zmp_rate == stop.zmp_rate == 0.0
