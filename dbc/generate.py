@@ -314,8 +314,8 @@ def _ft_messages(board: Board) -> list[Message]:
                     lo,
                     hi,
                     unit,
-                    f"{axis} of the wrench the ground exerts on the {foot} foot, sensor frame, "
-                    "after the 250 Hz crossover filter",
+                    f"{axis} of the wrench the ground exerts on the {foot} foot, sole axes, torques about the "
+                    "sole centre (eq. 4), after the 250 Hz crossover filter",
                     ("host",),
                     resolution=2 * span / ADC_LEVELS,
                 )
