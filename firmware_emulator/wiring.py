@@ -66,6 +66,7 @@ IMU_BOARD = "imu"
 BOARD_NAMES: tuple[str, ...] = tuple(BOARD_JOINTS)
 
 _SEQ = np.dtype(np.uint64)
+_CREATED_HERE: set[str] = set()  # regions this process created (and the resource tracker watches)
 _MAX_READ_TRIES = 10_000
 
 
@@ -182,14 +183,16 @@ class BoardWiring:
         """Plant side: create (zero-filled) the region of ``board``."""
         shm = shared_memory.SharedMemory(region_name, create=True, size=cls.region_size(board))
         shm.buf[:] = bytes(shm.size)
+        _CREATED_HERE.add(shm.name)
         return cls(shm, board, owner=True)
 
     @classmethod
     def attach(cls, region_name: str, board: str) -> BoardWiring:
         """Board side: attach to the region the plant created; the plant stays its only owner."""
         shm = shared_memory.SharedMemory(region_name, create=False)
-        # Python < 3.13 registers attached segments too and would unlink them when this process exits.
-        resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
+        if shm.name not in _CREATED_HERE:
+            # Python < 3.13 registers attached segments too and would unlink them when this process exits.
+            resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
         if shm.size < cls.region_size(board):
             shm.close()
             raise ValueError(f"region {region_name!r} is too small for board {board!r}")
@@ -243,6 +246,7 @@ class BoardWiring:
         self._shm.close()
         if self._owner:
             self._shm.unlink()
+            _CREATED_HERE.discard(self.region_name)
 
     def __enter__(self) -> BoardWiring:
         return self

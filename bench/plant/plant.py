@@ -179,6 +179,14 @@ class Plant:
         """(t_ns, qpos, qvel) copies: enough to render, and to compare runs bit for bit."""
         return self.t_ns, self.data.qpos.copy(), self.data.qvel.copy()
 
+    def set_state(self, qpos: np.ndarray, qvel: np.ndarray, tick: int) -> None:
+        """Put the simulation at a state (e.g. one returned by ``state()``); sensor filters keep their values."""
+        self.data.qpos[:], self.data.qvel[:] = qpos, qvel
+        self.tick = tick
+        self._last_sample = None
+        mujoco.mj_forward(self.model, self.data)
+        self._forward_current = True
+
     def reset_standing(self, knee: float = 0.4) -> PDHold:
         """Put the robot at ``standing_pose(knee)`` with both soles flat on the floor, at rest, time zero.
 
