@@ -32,6 +32,8 @@ RECEIVE_TIMEOUT_S = 10.0
 class ClockLike(Protocol):
     """What :class:`canbus.lockstep_clock.LockstepClock` offers a follower."""
 
+    final: Tick | None  # after STOP: end time and the last tick's peers
+
     def wait_tick(self) -> Tick | None: ...
     def ack(self, payload: bytes = b"") -> None: ...
 
@@ -96,6 +98,18 @@ class LockstepBuses:
         self._sent[port.index] += 1
         self.frames_sent += 1
 
+    def finish(self) -> list[Delivery]:
+        """After STOP: the frames announced with it and everything still queued, delivered as the bus would
+        (the run's last frames end after its last tick)."""
+        final = getattr(self.clock, "final", None)
+        if final is not None and self._previous_ns is not None:
+            self._collect(final)
+        deliveries: list[Delivery] = []
+        for model in self.models.values():
+            deliveries.extend(model.advance(2**62))
+        deliveries.sort(key=lambda d: (d.end_ns, self.ports[d.frame.bus].index))
+        return deliveries
+
     def end_tick(self) -> None:
         """Acknowledge the tick with this node's frame counts."""
         self.clock.ack(pack_counts(self._sent))
@@ -108,7 +122,7 @@ class LockstepBuses:
                 for index, count in enumerate(unpack_counts(payload)):
                     expected[index] += count
         for name, port in self.ports.items():
-            frames = self._read(port, expected[port.index], tick.k)
+            frames = self._read(port, expected[port.index], tick.k if tick.k >= 0 else -1)
             for frame in sorted(frames, key=arbitration_key):
                 self.models[name].enqueue(frame, self._previous_ns)
 

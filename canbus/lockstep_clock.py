@@ -8,7 +8,8 @@ Protocol over a Unix domain stream socket; every message is ``!I`` length (of wh
             payloads every follower acked in the previous tick (empty at the first tick), so followers can tell
             each other how much they did (the CAN layer announces the frames each node sent).
 * ACK       follower -> master, body = ``!q`` k, then the opaque payload.
-* STOP      master -> follower, empty body: the run is over.
+* STOP      master -> follower: the run is over; body = a TICK body (k = -1, t_end, the last tick's peers) or
+            empty. The follower keeps it as ``final``.
 
 Per tick the master first writes the sensor values for t_k, then sends TICK to every follower; each follower does
 its work for t_k and ACKs; when every ACK is in, the master reads the commands and steps the plant. All I/O is
@@ -119,6 +120,7 @@ class LockstepClock:
 
     def __init__(self, path: str, name: str, connect_timeout_s: float = 10.0) -> None:
         self.name = name
+        self.final: Tick | None = None  # the STOP's end time and last peers
         self._pending: int | None = None
         self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         deadline = time.monotonic() + connect_timeout_s
@@ -138,9 +140,12 @@ class LockstepClock:
         if self._pending is not None:
             raise LockstepError(f"{self.name}: tick {self._pending} not acked yet")
         msg = recv_message(self._sock)
-        if msg is None or msg[0] is MessageType.STOP:
+        if msg is None:
             return None
         kind, body = msg
+        if kind is MessageType.STOP:
+            self.final = decode_tick(body) if body else None
+            return None
         if kind is not MessageType.TICK:
             raise LockstepError(f"{self.name}: expected TICK, got {kind.name}")
         tick = decode_tick(body)

@@ -9,7 +9,7 @@ boards read whatever is latest; ticks the plant could not finish in time are cou
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from bench.plant.lockstep_master import LockstepMaster
@@ -67,6 +67,7 @@ class PlantRunner:
     master: LockstepMaster | None = None
     hold: PDHold | None = None
     record_every: int = 0  # ticks between recorded states, 0: none
+    observers: list[Callable[[Plant], None]] = field(default_factory=list)  # called every tick (telemetry)
 
     def _tick(self, result: RunResult) -> None:
         p = self.plant
@@ -81,6 +82,8 @@ class PlantRunner:
             p.apply_board_commands(self.wiring.commands())
         if self.record_every and p.tick % self.record_every == 0:
             result.trajectory.append(p.t_ns, p.data.qpos)
+        for observer in self.observers:
+            observer(p)
         p.advance_tick()
         result.ticks += 1
 
@@ -91,7 +94,7 @@ class PlantRunner:
         for _ in range(ticks):
             self._tick(result)
         if self.master is not None:
-            self.master.stop()
+            self.master.stop(self.plant.t_ns)
         result.wall_s = time.perf_counter() - start
         return result
 

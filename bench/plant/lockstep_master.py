@@ -103,11 +103,13 @@ class LockstepMaster:
                     sel.unregister(key.fileobj)
         return acks
 
-    def stop(self) -> None:
-        """Tell every follower the run is over (followers already gone are ignored)."""
+    def stop(self, t_ns: int = 0) -> None:
+        """Tell every follower the run is over at ``t_ns`` (followers already gone are ignored). STOP carries the
+        last tick's acks, so that followers can account for what was sent in it (frames still on the wire)."""
+        body = encode_tick(Tick(-1, t_ns, self.peers))
         for conn in self._conns.values():
             with contextlib.suppress(OSError):
-                send_message(conn, MessageType.STOP)
+                send_message(conn, MessageType.STOP, body)
 
     def close(self) -> None:
         for conn in self._conns.values():

@@ -12,10 +12,14 @@ import os
 import sys
 from collections.abc import Sequence
 
+from bench.plant.drive import GearFriction
 from bench.plant.harness import PlantRunner, PlantWiring
 from bench.plant.lockstep_master import LockstepMaster
 from bench.plant.plant import TICK_NS, Plant, PlantConfig
 from bench.plant.sensors import SensorConfig
+from bench.plant.telemetry import PlantReporter
+from canbus.telemetry import TelemetrySender
+from firmware_emulator.wiring import JOINT_NAMES
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -31,7 +35,30 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--knee", type=float, default=0.4, help="knee angle of the standing start [rad]")
     ap.add_argument("--record", help="write the trajectory (npz) for the renderer here")
     ap.add_argument("--record-every", type=int, default=83, help="ticks between recorded states (33 ms)")
+    ap.add_argument("--telemetry", help="the logger's telemetry socket: ground truth and clock")
+    ap.add_argument("--progress", action="store_true", help="print progress lines (JSON) for the bench")
+    ap.add_argument("--no-gear-friction", action="store_true", help="switch the model's gear friction off")
+    ap.add_argument(
+        "--push",
+        action="append",
+        default=[],
+        metavar="START,DURATION,FX,FY,FZ[,BODY]",
+        help="external force [N, world] on BODY (default torso) from START for DURATION [s]; repeat",
+    )
     return ap.parse_args(argv)
+
+
+def apply_pushes(plant: Plant, specs: Sequence[str]) -> None:
+    for spec in specs:
+        parts = spec.split(",")
+        start, duration, fx, fy, fz = (float(v) for v in parts[:5])
+        body = parts[5] if len(parts) > 5 else "torso"
+        plant.push(body, (fx, fy, fz), round(duration * 1e9), start_ns=round(start * 1e9))
+
+
+def switch_off_gear_friction(plant: Plant) -> None:
+    for joint in JOINT_NAMES:
+        plant.set_gear_friction(joint, GearFriction(0.0, 0.0))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -42,6 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     sensors = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
     plant = Plant(PlantConfig(seed=args.seed, sensors=sensors))
     hold = plant.reset_standing(args.knee)
+    apply_pushes(plant, args.push)
+    if args.no_gear_friction:
+        switch_off_gear_friction(plant)
+    telemetry = TelemetrySender(args.telemetry, blocking=args.clock == "lockstep")
     ticks = round(args.duration * 1e9 / TICK_NS)
     master = None
     with PlantWiring(args.region_prefix) as wiring:
@@ -55,12 +86,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 master,
                 hold if args.pd_hold else None,
                 record_every=args.record_every if args.record else 0,
+                observers=[PlantReporter(telemetry, args.progress)],
             )
             run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime
             result = run(ticks)
         finally:
             if master is not None:
                 master.close()
+            telemetry.close()
     if args.record:
         result.trajectory.save(args.record)
     truth = plant.ground_truth()

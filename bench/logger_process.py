@@ -1,0 +1,181 @@
+"""The logger process: listens on every bus and to the telemetry socket, writes the run's MCAP log.
+
+In lockstep it is a follower of the plant's clock like every node, so it sees each frame with exactly the virtual
+timestamps the nodes see; in realtime it stamps frames with the kernel's receive time. Telemetry datagrams
+(:mod:`canbus.telemetry`) are written unchanged to their topic's channel.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import signal
+import socket
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.mcap_log import BenchLog, LogLevel
+from bench.telemetry_schemas import schema_for
+from canbus.bus_timing import Delivery
+from canbus.codec import BusCodec
+from canbus.lockstep_bus import BusPort, LockstepBuses
+from canbus.lockstep_clock import LockstepClock
+from canbus.matrix import CommunicationMatrix
+from canbus.telemetry import parse_datagram
+from canbus.transport import TransportSpec, open_bus, receive
+
+TELEMETRY_BUFFER_BYTES = 8 * 1024 * 1024
+
+
+@dataclass
+class LoggerConfig:
+    out: Path
+    transport: str
+    telemetry_socket: str
+    clock_socket: str | None = None  # lockstep when set, else realtime
+    attachments: list[Path] = field(default_factory=list)
+    metadata: dict[str, str] = field(default_factory=dict)
+
+
+class FrameLogger:
+    """Writes deliveries (raw + decoded) and telemetry into a :class:`BenchLog`."""
+
+    def __init__(self, log: BenchLog, matrix: CommunicationMatrix, telemetry: socket.socket) -> None:
+        self.log = log
+        self.codecs = {name: BusCodec(bus) for name, bus in matrix.buses.items()}
+        self.senders = {
+            (name, m.frame_id): (m.senders[0] if m.senders else "")
+            for name, bus in matrix.buses.items()
+            for m in bus.db.messages
+        }
+        self.telemetry = telemetry
+
+    def deliveries(self, deliveries: list[Delivery]) -> None:
+        for delivery in deliveries:
+            frame = delivery.frame
+            sender = frame.sender or self.senders.get((frame.bus, frame.arbitration_id), "unknown")
+            self.log.frame(delivery, sender)
+            codec = self.codecs[frame.bus]
+            decoded = codec.decode(frame)
+            if decoded is not None:
+                self.log.decoded(frame.bus, codec.message(decoded.name), decoded.signals, delivery)
+
+    def drain_telemetry(self) -> None:
+        while True:
+            try:
+                datagram = self.telemetry.recv(65536, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                return
+            try:
+                topic, log_time, payload = parse_datagram(datagram)
+            except ValueError:
+                self.log.event(0, LogLevel.WARNING, "logger", f"malformed telemetry datagram ({len(datagram)} B)")
+                continue
+            if topic == "/log":
+                self.log.write(
+                    self.log.channel("/log", "foxglove.Log", schema_for("/log")), log_time, log_time, payload
+                )
+                self.log.counts.events += 1
+            else:
+                self.log.telemetry(topic, log_time, payload, schema_for(topic))
+
+
+def _bind_telemetry(path: str) -> socket.socket:
+    if os.path.exists(path):
+        os.unlink(path)
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, TELEMETRY_BUFFER_BYTES)
+    sock.bind(path)
+    return sock
+
+
+def run_logger(config: LoggerConfig) -> int:
+    matrix = CommunicationMatrix.load()
+    spec = TransportSpec.parse(config.transport)
+    ports = [BusPort(b.name, b.index, open_bus(spec, b.index, node="logger"), b.bitrate) for b in matrix.buses.values()]
+    telemetry = _bind_telemetry(config.telemetry_socket)
+    log = BenchLog(config.out)
+    log.metadata("bench", config.metadata)
+    for path in config.attachments:
+        log.attach(path.name, path.read_bytes(), _media_type(path))
+    frames = FrameLogger(log, matrix, telemetry)
+    stop = _install_stop_handler()
+    try:
+        if config.clock_socket:
+            _lockstep(config.clock_socket, matrix, ports, frames)
+        else:
+            _realtime(ports, frames, stop)
+        frames.drain_telemetry()
+    finally:
+        for codec_name, codec in frames.codecs.items():
+            log.metadata(f"codec_{codec_name}", {"unknown_id": codec.stats.unknown_id, "invalid": codec.stats.invalid})
+        log.metadata("frames_logged", {bus: str(n) for bus, n in sorted(log.counts.frames.items())})
+        log.finish()
+        telemetry.close()
+        for port in ports:
+            port.bus.shutdown()
+    return 0
+
+
+def _lockstep(clock_socket: str, matrix: CommunicationMatrix, ports: list[BusPort], frames: FrameLogger) -> None:
+    with LockstepClock(clock_socket, "logger") as clock:
+        buses = LockstepBuses("logger", clock, ports, len(matrix.buses))
+        while (step := buses.begin_tick()) is not None:
+            _, deliveries = step
+            frames.deliveries(deliveries)
+            frames.drain_telemetry()
+            buses.end_tick()
+        frames.deliveries(buses.finish())
+
+
+def _realtime(ports: list[BusPort], frames: FrameLogger, stop: list[bool]) -> None:
+    by_fd = {port.bus.fileno(): port for port in ports}
+    telemetry_fd = frames.telemetry.fileno()
+    while not stop[0]:
+        ready, _, _ = select.select([*by_fd, telemetry_fd], [], [], 0.1)
+        for fd in ready:
+            if fd == telemetry_fd:
+                frames.drain_telemetry()
+                continue
+            port = by_fd[fd]
+            frame = receive(port.bus, port.name, 0.0)
+            if frame is not None:
+                t = frame.timestamp_ns
+                frames.deliveries([Delivery(frame, t, t, t)])
+
+
+def _install_stop_handler() -> list[bool]:
+    stop = [False]
+
+    def handler(signum, _frame):
+        stop[0] = True
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
+
+
+def _media_type(path: Path) -> str:
+    return {".dbc": "text/x-dbc", ".xml": "application/xml", ".toml": "application/toml"}.get(
+        path.suffix, "application/octet-stream"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.logger_process")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--transport", required=True)
+    parser.add_argument("--telemetry-socket", required=True)
+    parser.add_argument("--clock-socket")
+    parser.add_argument("--attach", type=Path, action="append", default=[])
+    parser.add_argument("--meta", action="append", default=[], help="KEY=VALUE")
+    args = parser.parse_args(argv)
+    metadata = dict(item.split("=", 1) for item in args.meta)
+    config = LoggerConfig(args.out, args.transport, args.telemetry_socket, args.clock_socket, args.attach, metadata)
+    return run_logger(config)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,209 @@
+"""The bench's MCAP log: every CAN frame, its decoded signals, timing, ground truth and events.
+
+Conventions (``BRIEF.md``): integer-nanosecond timestamps; ``log_time`` = receive time (virtual time in
+lockstep), ``publish_time`` = send time. Channels, all JSON with a JSON schema so Foxglove plots them as they are:
+
+==========================  ==============================================================================
+``/can/<bus>/frames``       raw frames: id, extended, fd, brs, dlc, data, direction, sender, queued/start
+``/can/<bus>/<MESSAGE>``    the signals of one DBC message, decoded with cantools
+``/timing/...``             timing telemetry (host cycle, compute time, deadline misses, sim vs wall time)
+``/ground_truth``           the plant's truth: base pose and twist, centre of mass, ZMP, contact wrenches
+``/log``                    events as ``foxglove.Log``
+==========================  ==============================================================================
+
+Metadata ``bench`` holds scenario, seed, versions and git commit; the DBC files, the MJCF model and the scenario
+are attachments, so a log is self-contained. The writer flushes a chunk at least every ``flush_interval_s`` of
+wall time, so a bench killed with SIGKILL leaves a file readable up to its last flush (see ``recover``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+import cantools
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+
+from canbus.bus_timing import Delivery
+
+FRAME_SCHEMA = {
+    "type": "object",
+    "title": "johnnie.CanFrame",
+    "properties": {
+        "id": {"type": "integer", "minimum": 0, "maximum": 0x1FFFFFFF},
+        "extended": {"type": "boolean"},
+        "fd": {"type": "boolean"},
+        "brs": {"type": "boolean"},
+        "dlc": {"type": "integer", "minimum": 0, "maximum": 64},
+        "data": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}},
+        "direction": {"enum": ["host_tx", "host_rx"], "description": "seen from the central PC"},
+        "sender": {"type": "string"},
+        "queued_ns": {"type": "integer", "description": "publish time: when the sender queued it"},
+        "start_ns": {"type": "integer", "description": "when it won arbitration"},
+    },
+    "required": ["id", "extended", "fd", "brs", "dlc", "data", "direction", "sender", "queued_ns", "start_ns"],
+    "additionalProperties": False,
+}
+
+LOG_SCHEMA = {  # foxglove.Log, https://docs.foxglove.dev/docs/visualization/message-schemas/log
+    "type": "object",
+    "title": "foxglove.Log",
+    "properties": {
+        "timestamp": {
+            "type": "object",
+            "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
+            "required": ["sec", "nsec"],
+        },
+        "level": {"type": "integer", "enum": [0, 1, 2, 3, 4, 5]},
+        "message": {"type": "string"},
+        "name": {"type": "string"},
+        "file": {"type": "string"},
+        "line": {"type": "integer", "minimum": 0},
+    },
+    "required": ["timestamp", "level", "message", "name", "file", "line"],
+}
+
+
+class LogLevel(IntEnum):
+    """foxglove.Log levels."""
+
+    UNKNOWN = 0
+    DEBUG = 1
+    INFO = 2
+    WARNING = 3
+    ERROR = 4
+    FATAL = 5
+
+
+def message_schema(message: cantools.database.Message) -> dict:
+    """JSON schema of one DBC message's decoded signals (numbers, with unit, range and value table)."""
+    properties = {}
+    for s in message.signals:
+        prop: dict = {"type": "integer" if s.scale == 1 and s.offset == 0 and not s.is_float else "number"}
+        description = " ".join(p for p in (s.unit or "", (s.comment or "")) if p)
+        if description:
+            prop["description"] = description
+        if s.choices:
+            prop["description"] = (description + " " if description else "") + ", ".join(
+                f"{k}={v}" for k, v in sorted(s.choices.items())
+            )
+        properties[s.name] = prop
+    return {
+        "type": "object",
+        "title": f"johnnie.{message.name}",
+        "properties": properties,
+        "required": [s.name for s in message.signals],
+    }
+
+
+@dataclass
+class LogCounts:
+    frames: dict[str, int]
+    decoded: int = 0
+    telemetry: int = 0
+    events: int = 0
+
+
+class BenchLog:
+    """Writes one bench run to ``path``."""
+
+    def __init__(self, path: Path, *, flush_interval_s: float = 1.0) -> None:
+        self.path = Path(path)
+        self._file = open(self.path, "wb")  # noqa: SIM115 - owned until finish()
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        self._writer.start(profile="", library="johnnie-bench")
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._sequence: dict[int, int] = {}
+        self._flush_interval = flush_interval_s
+        self._last_flush = time.monotonic()
+        self.counts = LogCounts(frames={})
+        self._finished = False
+
+    # --- channels -------------------------------------------------------------------------------------------
+    def channel(self, topic: str, schema_name: str, schema: dict) -> int:
+        if topic not in self._channels:
+            if schema_name not in self._schemas:
+                self._schemas[schema_name] = self._writer.register_schema(
+                    schema_name, SchemaEncoding.JSONSchema, json.dumps(schema).encode()
+                )
+            self._channels[topic] = self._writer.register_channel(
+                topic, MessageEncoding.JSON, self._schemas[schema_name]
+            )
+        return self._channels[topic]
+
+    def write(self, channel_id: int, log_time_ns: int, publish_time_ns: int, data: bytes) -> None:
+        sequence = self._sequence.get(channel_id, 0)
+        self._sequence[channel_id] = sequence + 1
+        self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the open chunk and flush the file, so that a killed bench loses at most what came after."""
+        self._writer.flush()
+        self._file.flush()
+        self._last_flush = time.monotonic()
+
+    # --- records --------------------------------------------------------------------------------------------
+    def frame(self, delivery: Delivery, sender: str) -> None:
+        frame = delivery.frame
+        channel = self.channel(f"/can/{frame.bus}/frames", "johnnie.CanFrame", FRAME_SCHEMA)
+        record = {
+            "id": frame.arbitration_id,
+            "extended": frame.is_extended_id,
+            "fd": frame.is_fd,
+            "brs": frame.bitrate_switch,
+            "dlc": frame.dlc,
+            "data": list(frame.data),
+            "direction": "host_tx" if sender == "host" else "host_rx",
+            "sender": sender,
+            "queued_ns": delivery.queued_ns,
+            "start_ns": delivery.start_ns,
+        }
+        self.write(channel, delivery.end_ns, delivery.queued_ns, _json(record))
+        self.counts.frames[frame.bus] = self.counts.frames.get(frame.bus, 0) + 1
+
+    def decoded(self, bus: str, message: cantools.database.Message, signals: dict, delivery: Delivery) -> None:
+        channel = self.channel(f"/can/{bus}/{message.name}", f"johnnie.{message.name}", message_schema(message))
+        self.write(channel, delivery.end_ns, delivery.queued_ns, _json(signals))
+        self.counts.decoded += 1
+
+    def telemetry(self, topic: str, log_time_ns: int, payload: bytes, schema: dict) -> None:
+        channel = self.channel(topic, schema.get("title", topic), schema)
+        self.write(channel, log_time_ns, log_time_ns, payload)
+        self.counts.telemetry += 1
+
+    def event(self, log_time_ns: int, level: LogLevel, name: str, message: str) -> None:
+        channel = self.channel("/log", "foxglove.Log", LOG_SCHEMA)
+        record = {
+            "timestamp": {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000},
+            "level": int(level),
+            "message": message,
+            "name": name,
+            "file": "",
+            "line": 0,
+        }
+        self.write(channel, log_time_ns, log_time_ns, _json(record))
+        self.counts.events += 1
+
+    def attach(self, name: str, data: bytes, media_type: str, log_time_ns: int = 0) -> None:
+        self._writer.add_attachment(log_time_ns, log_time_ns, name, media_type, data)
+
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
+
+    def finish(self) -> None:
+        if not self._finished:
+            self._finished = True
+            self._writer.finish()
+            self._file.close()
+
+
+def _json(record: dict) -> bytes:
+    return json.dumps(record, separators=(",", ":")).encode()

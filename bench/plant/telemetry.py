@@ -1,0 +1,63 @@
+"""What the plant reports to the logger: ground truth once per host cycle, and its clock (sim vs wall time).
+
+Also the progress lines the bench reads from the plant's stdout to draw its progress bar.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+from bench.plant.plant import Plant
+from canbus.telemetry import TelemetrySender
+
+GROUND_TRUTH_EVERY = 5  # ticks: once per 2 ms host cycle
+
+
+def _vec(values) -> list[float]:
+    return [float(v) for v in values]
+
+
+def ground_truth_record(plant: Plant) -> dict:
+    truth = plant.ground_truth()
+    zmp = [None if math.isnan(v) else float(v) for v in truth.zmp]
+    return {
+        "base_position": _vec(truth.base_position),
+        "base_quaternion": _vec(truth.base_quaternion),
+        "base_linear_velocity": _vec(truth.base_linear_velocity),
+        "base_angular_velocity": _vec(truth.base_angular_velocity),
+        "com": _vec(truth.com),
+        "com_velocity": _vec(truth.com_velocity),
+        "zmp": zmp,
+        "feet": {
+            side: {"force": _vec(c.force), "torque": _vec(c.torque), "in_contact": c.in_contact}
+            for side, c in truth.feet.items()
+        },
+        "qpos": _vec(plant.data.qpos),
+    }
+
+
+class PlantReporter:
+    """A :class:`~bench.plant.harness.PlantRunner` observer: telemetry every host cycle, progress every 0.5 s."""
+
+    def __init__(self, telemetry: TelemetrySender, progress: bool = False) -> None:
+        self.telemetry = telemetry
+        self.progress = progress
+        self._start = time.monotonic_ns()
+        self._last_progress = 0.0
+
+    def __call__(self, plant: Plant) -> None:
+        if plant.tick % GROUND_TRUTH_EVERY == 0:
+            t_ns = plant.t_ns
+            self.telemetry.send("/ground_truth", t_ns, ground_truth_record(plant))
+            wall_ns = time.monotonic_ns() - self._start
+            self.telemetry.send("/timing/plant", t_ns, {"tick": plant.tick, "t_ns": t_ns, "wall_ns": wall_ns})
+        if self.progress:
+            now = time.monotonic()
+            if now - self._last_progress >= 0.5:
+                self._last_progress = now
+                wall_s = (time.monotonic_ns() - self._start) / 1e9
+                print(json.dumps({"progress_t_ns": plant.t_ns, "wall_s": round(wall_s, 3)}), flush=True)
+                sys.stdout.flush()

@@ -1,0 +1,63 @@
+"""JSON schemas of the telemetry topics, so that every MCAP channel carries a schema Foxglove understands."""
+
+from __future__ import annotations
+
+from bench.mcap_log import LOG_SCHEMA
+
+_VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+_WRENCH = {
+    "type": "object",
+    "properties": {"force": _VEC3, "torque": _VEC3, "in_contact": {"type": "boolean"}},
+    "required": ["force", "torque"],
+}
+
+SCHEMAS: dict[str, dict] = {
+    "/log": LOG_SCHEMA,
+    "/timing/host": {
+        "type": "object",
+        "title": "johnnie.HostCycle",
+        "properties": {
+            "cycle": {"type": "integer"},
+            "t_ns": {"type": "integer", "description": "virtual time of the host's computation"},
+            "state": {"type": "string"},
+            "compute_ns": {"type": "integer", "description": "wall-clock compute time of the cycle"},
+            "stale": {"type": "array", "items": {"type": "string"}, "description": "messages missing this cycle"},
+            "stale_count": {"type": "integer"},
+            "late_frames": {"type": "integer"},
+        },
+        "required": ["cycle", "t_ns", "state", "compute_ns", "stale", "stale_count"],
+    },
+    "/timing/plant": {
+        "type": "object",
+        "title": "johnnie.PlantClock",
+        "properties": {
+            "tick": {"type": "integer"},
+            "t_ns": {"type": "integer", "description": "virtual time"},
+            "wall_ns": {"type": "integer", "description": "wall time since the start"},
+            "late_ticks": {"type": "integer", "description": "realtime: ticks that overran their period"},
+        },
+        "required": ["tick", "t_ns", "wall_ns"],
+    },
+    "/ground_truth": {
+        "type": "object",
+        "title": "johnnie.GroundTruth",
+        "properties": {
+            "base_position": _VEC3,
+            "base_quaternion": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+            "base_linear_velocity": _VEC3,
+            "base_angular_velocity": _VEC3,
+            "com": _VEC3,
+            "com_velocity": _VEC3,
+            "zmp": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 2, "maxItems": 2},
+            "feet": {"type": "object", "properties": {"l": _WRENCH, "r": _WRENCH}},
+            "qpos": {"type": "array", "items": {"type": "number"}},
+        },
+        "required": ["base_position", "base_quaternion", "com", "zmp", "feet"],
+    },
+}
+
+GENERIC = {"type": "object", "title": "johnnie.Telemetry"}
+
+
+def schema_for(topic: str) -> dict:
+    return SCHEMAS.get(topic, GENERIC)

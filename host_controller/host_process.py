@@ -1,0 +1,110 @@
+"""The host controller as a process: :class:`~host_controller.host.Host` on the buses, in lockstep or real time.
+
+``python -m host_controller.host_process --transport SPEC (--clock-socket PATH | --realtime --duration S)``.
+Per-cycle timing goes to the logger as ``/timing/host`` telemetry, events as ``/log``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+
+from canbus.bus_timing import Delivery
+from canbus.lockstep_bus import BusPort, LockstepBuses
+from canbus.lockstep_clock import TICK_NS, LockstepClock
+from canbus.matrix import CommunicationMatrix
+from canbus.telemetry import TelemetrySender
+from canbus.transport import open_bus, receive
+from host_controller.host import Controller, HoldController, Host, HostTiming
+
+LOG_INFO = 2
+
+
+def make_controller(name: str) -> Controller:
+    if name == "hold":
+        return HoldController()
+    raise ValueError(f"unknown controller {name!r} (known: hold)")
+
+
+def publish(host: Host, telemetry: TelemetrySender) -> None:
+    """Send and forget what the host recorded since the last call."""
+    for report in host.reports:
+        record = asdict(report)
+        record["state"] = report.state.name
+        record["stale_count"] = len(report.stale)
+        telemetry.send("/timing/host", report.t_ns, record)
+    host.reports.clear()
+    for t_ns, text in host.events:
+        stamp = {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+        record = {"timestamp": stamp, "level": LOG_INFO, "message": text, "name": "host", "file": "", "line": 0}
+        telemetry.send("/log", t_ns, record)
+    host.events.clear()
+
+
+def run_lockstep(host: Host, ports: list[BusPort], clock_socket: str, telemetry: TelemetrySender) -> None:
+    with LockstepClock(clock_socket, "host") as clock:
+        buses = LockstepBuses("host", clock, ports, len(host.matrix.buses))
+        while (step := buses.begin_tick()) is not None:
+            tick, deliveries = step
+            for frame in host.tick(tick.t_ns, deliveries):
+                buses.send(frame)
+            publish(host, telemetry)
+            buses.end_tick()
+
+
+def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry: TelemetrySender) -> None:
+    stop = [False]
+    signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
+    start = time.monotonic_ns()
+    for k in range(round(duration_s * 1e9 / TICK_NS)):
+        if stop[0]:
+            break
+        t_ns = k * TICK_NS
+        delay = (start + t_ns - time.monotonic_ns()) / 1e9
+        if delay > 0:
+            time.sleep(delay)
+        deliveries = []  # realtime: a frame counts as received by the tick that reads it
+        for port in ports:
+            while (frame := receive(port.bus, port.name, 0.0)) is not None:
+                deliveries.append(Delivery(frame, t_ns, t_ns, t_ns))
+        for frame in host.tick(t_ns, deliveries):
+            ports[host.matrix.buses[frame.bus].index].bus.send(frame.to_message())
+        publish(host, telemetry)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m host_controller.host_process", description=__doc__)
+    ap.add_argument("--transport", required=True)
+    ap.add_argument("--clock-socket", help="lockstep: the plant's clock socket")
+    ap.add_argument("--duration", type=float, default=1.0, help="realtime: seconds to run")
+    ap.add_argument("--controller", default="hold")
+    ap.add_argument("--telemetry", help="the logger's telemetry socket")
+    ap.add_argument("--modeled-compute-ms", type=float, default=0.0)
+    args = ap.parse_args(argv)
+    matrix = CommunicationMatrix.load()
+    timing = HostTiming(modeled_compute_ns=round(args.modeled_compute_ms * 1e6))
+    host = Host(matrix, make_controller(args.controller), timing)
+    ports = [
+        BusPort(b.name, b.index, open_bus(args.transport, b.index, node="host"), b.bitrate)
+        for b in matrix.buses.values()
+    ]
+    telemetry = TelemetrySender(args.telemetry, blocking=bool(args.clock_socket))
+    try:
+        if args.clock_socket:
+            run_lockstep(host, ports, args.clock_socket, telemetry)
+        else:
+            run_realtime(host, ports, args.duration, telemetry)
+    finally:
+        publish(host, telemetry)
+        telemetry.close()
+        for port in ports:
+            port.bus.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
