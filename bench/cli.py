@@ -8,14 +8,23 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from canbus.codec import CodecError
 from canbus.matrix import CommunicationMatrix, MatrixError
 from canbus.transport import TransportError, TransportSpec, default_spec
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-INPUT_ERRORS = (TransportError, MatrixError, CodecError, FileNotFoundError, IsADirectoryError, PermissionError)
+INPUT_ERRORS: tuple[type[BaseException], ...] = (
+    TransportError,
+    MatrixError,
+    CodecError,
+    FileNotFoundError,
+    IsADirectoryError,
+    PermissionError,
+)
 
 
 def _demo_bus(args: argparse.Namespace) -> int:
@@ -55,6 +64,38 @@ def _analyze(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run(args: argparse.Namespace) -> int:
+    from bench import scenario as scenarios
+    from bench.run import BenchRun, RunOptions
+    from bench.run_report import print_outcome, progress_bar
+
+    scenario = scenarios.load(args.scenario)
+    transport = str(TransportSpec.parse(args.transport or default_spec(len(CommunicationMatrix.load().buses))))
+    out = args.out or Path("out") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    options = RunOptions(
+        scenario, transport, out, args.clock or scenario.clock, args.duration, args.seed, args.boards_per_process
+    )
+    print(f"run {scenario.name}: {options.clock}, {options.duration:g} s, seed {options.run_seed}, on {transport}")
+    with progress_bar(options.duration, enabled=not args.quiet) as on_progress:
+        outcome = BenchRun(options, on_progress).execute()
+    print_outcome(outcome, out)
+    return EXIT_OK if outcome.passed else EXIT_FAILED
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from bench.recover import recover
+
+    result = recover(args.log, args.out)
+    seconds = result.last_log_time_ns / 1e9
+    state = "complete (nothing was lost)" if result.complete else "truncated; salvaged up to the last flush"
+    print(
+        f"{args.log}: {state}: {result.messages} messages on {result.channels} channels up to "
+        f"{seconds:.3f} s, {result.attachments} attachments -> {args.out}"
+    )
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -64,6 +105,22 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=_positive_float, default=3.0, help="seconds (default 3)")
     demo.add_argument("--rate", type=_positive_float, default=1000.0, help="setpoints per second (default 1000)")
     demo.set_defaults(handler=_demo_bus)
+
+    run = sub.add_parser("run", help="run the whole robot for a scenario and log it to MCAP")
+    run.add_argument("scenario", nargs="?", default="walk", help="a shipped scenario name or a TOML file (walk)")
+    run.add_argument("--transport", help="transport spec (default: socketcan:vcan* if present, else udp)")
+    run.add_argument("--clock", choices=("lockstep", "realtime"), help="default: the scenario's (lockstep)")
+    run.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the scenario's)")
+    run.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+    run.add_argument("--out", type=Path, help="MCAP log (default: out/<scenario>-<time>.mcap)")
+    run.add_argument("--boards-per-process", type=int, default=1, help="host several boards per process")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(handler=_run)
+
+    rec = sub.add_parser("recover", help="salvage the MCAP log of a bench that was killed")
+    rec.add_argument("log", type=Path, help="the broken log")
+    rec.add_argument("-o", "--out", type=Path, required=True, help="the repaired log to write")
+    rec.set_defaults(handler=_recover)
 
     analyze = sub.add_parser("analyze", help="static bus load of the communication matrix")
     analyze.add_argument("dbc", nargs="*", help="DBC files, one per bus (default: the shipped dbc/)")
@@ -82,12 +139,19 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _input_errors() -> tuple[type[BaseException], ...]:
+    from bench.log_reader import LogReadError
+    from bench.scenario import ScenarioError
+
+    return (*INPUT_ERRORS, ScenarioError, LogReadError)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)
-    except INPUT_ERRORS as exc:
+    except _input_errors() as exc:
         print(f"johnnie-bench {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -7,6 +7,7 @@ Per-cycle timing goes to the logger as ``/timing/host`` telemetry, events as ``/
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -24,7 +25,7 @@ from host_controller.host import Controller, HoldController, Host, HostTiming
 LOG_INFO = 2
 
 
-def make_controller(name: str) -> Controller:
+def make_controller(name: str, gait: dict) -> Controller:
     if name == "hold":
         return HoldController()
     raise ValueError(f"unknown controller {name!r} (known: hold)")
@@ -84,10 +85,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--controller", default="hold")
     ap.add_argument("--telemetry", help="the logger's telemetry socket")
     ap.add_argument("--modeled-compute-ms", type=float, default=0.0)
+    ap.add_argument("--gait", default="{}", help="gait parameters as JSON (the scenario's [gait] table)")
     args = ap.parse_args(argv)
     matrix = CommunicationMatrix.load()
     timing = HostTiming(modeled_compute_ns=round(args.modeled_compute_ms * 1e6))
-    host = Host(matrix, make_controller(args.controller), timing)
+    host = Host(matrix, make_controller(args.controller, json.loads(args.gait)), timing)
     ports = [
         BusPort(b.name, b.index, open_bus(args.transport, b.index, node="host"), b.bitrate)
         for b in matrix.buses.values()

@@ -1,0 +1,274 @@
+"""``johnnie-bench run``: the whole robot on one transport — plant, every board, the host and the logger as
+separate processes — for a scenario, in lockstep or real time; then the summary and a pass/fail exit code.
+
+Start order: the logger (it binds the telemetry socket), the plant (it creates the boards' wiring and, in
+lockstep, the clock socket), then the boards and the host. Stop order: the plant first — in lockstep its STOP
+ends every follower —, the logger last, so that the log is always finished.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.log_reader import BenchLogReader
+from bench.processes import Child, ProcessGroup
+from bench.run_summary import RunSummary, summarize
+from bench.scenario import Scenario
+from canbus.matrix import CommunicationMatrix
+from dbc import dbc_files
+
+MODEL_PATH = Path(__file__).resolve().parent / "plant" / "johnnie.xml"
+
+
+class BenchError(Exception):
+    """The run could not be completed (a child died, a start timed out); the log is kept."""
+
+
+@dataclass
+class RunOptions:
+    scenario: Scenario
+    transport: str
+    out: Path
+    clock: str = "lockstep"
+    duration_s: float | None = None  # default: the scenario's
+    seed: int | None = None
+    boards_per_process: int = 1  # >1: host several boards in one process (faster on few cores)
+    progress: bool = True
+
+    @property
+    def duration(self) -> float:
+        return self.duration_s if self.duration_s is not None else self.scenario.duration_s
+
+    @property
+    def run_seed(self) -> int:
+        return self.seed if self.seed is not None else self.scenario.seed
+
+
+@dataclass
+class RunOutcome:
+    summary: RunSummary | None
+    failures: list[str] = field(default_factory=list)
+    died: list[str] = field(default_factory=list)
+    interrupted: bool = False
+
+    @property
+    def passed(self) -> bool:
+        return self.summary is not None and not self.failures and not self.died and not self.interrupted
+
+
+def board_groups(boards: list[str], per_process: int) -> list[list[str]]:
+    return [boards[i : i + per_process] for i in range(0, len(boards), max(1, per_process))]
+
+
+def follower_name(group: list[str]) -> str:
+    return group[0] if len(group) == 1 else "boards:" + "+".join(group)
+
+
+class BenchRun:
+    """One run; :meth:`execute` blocks until it is over."""
+
+    def __init__(self, options: RunOptions, on_progress=None) -> None:
+        self.options = options
+        self.matrix = CommunicationMatrix.load()
+        self.group = ProcessGroup()
+        self.workdir = Path(tempfile.mkdtemp(prefix="johnnie-bench-"))
+        self.clock_socket = str(self.workdir / "clock.sock")
+        self.telemetry_socket = str(self.workdir / "telemetry.sock")
+        self.region_prefix = f"jb{self.workdir.name.rsplit('-', 1)[-1]}"
+        self.on_progress = on_progress
+        self._stop_requested = False
+
+    # --- the command lines --------------------------------------------------------------------------------------
+    def _lockstep(self) -> bool:
+        return self.options.clock == "lockstep"
+
+    def _board_groups(self) -> list[list[str]]:
+        return board_groups(list(self.matrix.boards), self.options.boards_per_process)
+
+    def _plant_argv(self) -> list[str]:
+        o, s = self.options, self.options.scenario
+        argv = [
+            "-m",
+            "bench.plant",
+            "--clock",
+            o.clock,
+            "--duration",
+            str(o.duration),
+            "--seed",
+            str(o.run_seed),
+            "--region-prefix",
+            self.region_prefix,
+            "--telemetry",
+            self.telemetry_socket,
+            "--progress",
+        ]
+        if self._lockstep():
+            argv += ["--socket", self.clock_socket]
+            for follower in ["logger", "host", *(follower_name(g) for g in self._board_groups())]:
+                argv += ["--follower", follower]
+        if s.plant.get("ideal_sensors"):
+            argv.append("--ideal-sensors")
+        if not s.plant.get("gear_friction", True):
+            argv.append("--no-gear-friction")
+        if "knee" in s.plant:
+            argv += ["--knee", str(s.plant["knee"])]
+        for push in s.pushes:
+            argv += ["--push", ",".join(str(v) for v in (push.start_s, push.duration_s, *push.force, push.body))]
+        return argv
+
+    def _clock_args(self) -> list[str]:
+        if self._lockstep():
+            return ["--clock", "lockstep", "--clock-socket", self.clock_socket]
+        return ["--clock", "realtime", "--duration", str(self.options.duration)]
+
+    def _logger_argv(self) -> list[str]:
+        o = self.options
+        argv = [
+            "-m",
+            "bench.logger_process",
+            "--out",
+            str(o.out),
+            "--transport",
+            o.transport,
+            "--telemetry-socket",
+            self.telemetry_socket,
+        ]
+        if self._lockstep():
+            argv += ["--clock-socket", self.clock_socket]
+        for path in [*dbc_files(), MODEL_PATH, o.scenario.source]:
+            argv += ["--attach", str(path)]
+        for key, value in self.metadata().items():
+            argv += ["--meta", f"{key}={value}"]
+        return argv
+
+    def _board_argv(self, group: list[str]) -> list[str]:
+        argv = [
+            "-m",
+            "firmware_emulator.board_process",
+            "--transport",
+            self.options.transport,
+            "--wiring-prefix",
+            self.region_prefix,
+            "--telemetry",
+            self.telemetry_socket,
+            *self._clock_args(),
+        ]
+        for board in group:
+            argv += ["--board", board]
+        return argv
+
+    def _host_argv(self) -> list[str]:
+        s = self.options.scenario
+        argv = [
+            "-m",
+            "host_controller.host_process",
+            "--transport",
+            self.options.transport,
+            "--controller",
+            s.controller,
+            "--telemetry",
+            self.telemetry_socket,
+        ]
+        if self._lockstep():
+            argv += ["--clock-socket", self.clock_socket]
+        else:
+            argv += ["--duration", str(self.options.duration)]
+        if s.host.get("modeled_compute_ms"):
+            argv += ["--modeled-compute-ms", str(s.host["modeled_compute_ms"])]
+        if s.gait:
+            argv += ["--gait", json.dumps(s.gait)]
+        return argv
+
+    def metadata(self) -> dict[str, str]:
+        from bench.versions import versions
+
+        o = self.options
+        return {
+            "scenario": o.scenario.name,
+            "seed": str(o.run_seed),
+            "clock": o.clock,
+            "transport": o.transport,
+            "duration_s": str(o.duration),
+            **versions(),
+        }
+
+    # --- running -------------------------------------------------------------------------------------------------
+    def execute(self) -> RunOutcome:
+        started = time.monotonic()
+        previous = {sig: signal.signal(sig, self._request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+        outcome = RunOutcome(None)
+        try:
+            self._start_all()
+            self._watch(outcome)
+        finally:
+            self.group.stop(order=("plant", "host", *(follower_name(g) for g in self._board_groups()), "logger"))
+            self.group.close()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        wall = time.monotonic() - started
+        outcome.interrupted = self._stop_requested
+        if self.options.out.exists():
+            outcome.summary = summarize(BenchLogReader(self.options.out), wall, self.matrix)
+            if not outcome.died and not outcome.interrupted:
+                outcome.failures = outcome.summary.failures(self.options.scenario.passing)
+        return outcome
+
+    def _request_stop(self, signum, _frame) -> None:
+        self._stop_requested = True
+
+    def _start_all(self) -> None:
+        group, workdir = self.group, self.workdir
+        logger = group.add("logger", self._logger_argv(), workdir)
+        group.start(logger)
+        self._wait_for(Path(self.telemetry_socket), logger, "the logger's telemetry socket")
+        plant = group.add("plant", self._plant_argv(), workdir, stdout_pipe=True)
+        group.start(plant)
+        ready = Path(self.clock_socket) if self._lockstep() else None
+        if ready is not None:
+            self._wait_for(ready, plant, "the plant's clock socket")
+        else:
+            time.sleep(0.5)  # realtime: let the plant create the wiring regions
+        for board_group in self._board_groups():
+            group.start(group.add(follower_name(board_group), self._board_argv(board_group), workdir))
+        group.start(group.add("host", self._host_argv(), workdir))
+
+    def _wait_for(self, path: Path, child: Child, what: str, timeout_s: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not path.exists():
+            if child.returncode is not None:
+                raise BenchError(f"{child.name} died before {what} appeared ({child.why()})")
+            if time.monotonic() > deadline:
+                raise BenchError(f"{what} did not appear within {timeout_s:g} s")
+            time.sleep(0.02)
+
+    def _watch(self, outcome: RunOutcome) -> None:
+        plant = next(c for c in self.group.children if c.name == "plant")
+        assert plant.popen is not None and plant.popen.stdout is not None
+        for line in plant.popen.stdout:
+            if self._stop_requested:
+                return
+            self._progress(line)
+            dead = self.group.dead()
+            if dead:
+                outcome.died = [f"{c.name}: {c.why()}" for c in dead]
+                return
+        plant.popen.wait()
+        dead = self.group.dead()
+        if dead:
+            outcome.died = [f"{c.name}: {c.why()}" for c in dead]
+            return
+        self.group.wait(30.0)
+        outcome.died = [f"{c.name}: {c.why()}" for c in self.group.dead()]
+
+    def _progress(self, line: str) -> None:
+        try:
+            record = json.loads(line)
+        except ValueError:
+            return
+        if self.on_progress is not None and "progress_t_ns" in record:
+            self.on_progress(record["progress_t_ns"] / 1e9, record["wall_s"])

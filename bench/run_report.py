@@ -1,0 +1,63 @@
+"""What ``johnnie-bench run`` prints: a progress bar while it runs, a summary table at the end."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from bench.run import RunOutcome
+
+console = Console()
+
+
+@contextlib.contextmanager
+def progress_bar(duration_s: float, enabled: bool = True) -> Iterator[Callable[[float, float], None]]:
+    """A callback ``(sim_s, wall_s)`` that draws simulated time and the real-time factor."""
+    if not enabled:
+        yield lambda sim_s, wall_s: None
+        return
+    columns = (
+        TextColumn("sim {task.completed:6.2f}/{task.total:.2f} s"),
+        BarColumn(),
+        TextColumn("{task.fields[rtf]}"),
+        TimeElapsedColumn(),
+    )
+    with Progress(*columns, console=console, transient=True) as progress:
+        task = progress.add_task("run", total=duration_s, rtf="")
+
+        def update(sim_s: float, wall_s: float) -> None:
+            rtf = f"RTF {sim_s / wall_s:.2f}" if wall_s > 0 else ""
+            progress.update(task, completed=sim_s, rtf=rtf)
+
+        yield update
+
+
+def print_outcome(outcome: RunOutcome, log: Path) -> None:
+    s = outcome.summary
+    for line in outcome.died:
+        console.print(f"[red]process died[/red] {line}")
+    if outcome.interrupted:
+        console.print("[yellow]interrupted[/yellow]: every process stopped, log finished")
+    if s is None:
+        console.print(f"no log was written ({log})")
+        return
+    table = Table(title=f"run summary — {log}")
+    table.add_column("what")
+    table.add_column("value", justify="right")
+    table.add_row("simulated / wall time", f"{s.duration_s:.2f} s / {s.wall_s:.1f} s (RTF {s.real_time_factor:.2f})")
+    table.add_row("distance, steady speed", f"{s.distance_m:.2f} m, {s.steady_speed:.3f} m/s")
+    table.add_row("lateral drift", f"{s.lateral_drift_m:.3f} m")
+    table.add_row("fell", f"yes (base down to {s.min_base_height_m:.2f} m)" if s.fell else "no")
+    for bus in sorted(s.frames_per_bus):
+        table.add_row(f"{bus} frames, load", f"{s.frames_per_bus[bus]}, {s.bus_load.get(bus, 0):.1%}")
+    table.add_row("host cycles, deadline misses", f"{s.host_cycles}, {s.deadline_misses}")
+    table.add_row("unknown / invalid frames", f"{s.unknown_frames} / {s.invalid_frames}")
+    console.print(table)
+    for failure in outcome.failures:
+        console.print(f"[red]FAIL[/red] {failure}")
+    console.print("[green]PASS[/green]" if outcome.passed else "[red]FAILED[/red]")

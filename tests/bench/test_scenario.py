@@ -1,0 +1,57 @@
+"""Scenario files: every shipped one loads; a bad file is rejected naming the file, the key and the reason."""
+
+from __future__ import annotations
+
+import pytest
+
+from bench import scenario
+from bench.cli import main
+
+
+@pytest.mark.parametrize("name", scenario.shipped())
+def test_every_shipped_scenario_loads(name):
+    loaded = scenario.load(name)
+    assert loaded.name and loaded.duration_s > 0
+    assert loaded.source.name == f"{name}.toml"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            'name = "x"\nduration = 1.0\n[gait]\nspeed = 7.0\n',
+            "bad.toml: gait.speed: 7.0 is greater than the maximum of 2.0",
+        ),
+        (
+            'name = "x"\nduration = 1.0\nspeeed = 1\n',
+            "bad.toml: (top level): Additional properties are not allowed ('speeed'",
+        ),
+        ('name = "x"\n', "bad.toml: (top level): 'duration' is a required property"),
+        ('name = "x"\nduration = "long"\n', "bad.toml: duration: 'long' is not of type 'number'"),
+        (
+            'name = "x"\nduration = 1\n[host]\ncontroller = "magic"\n',
+            "bad.toml: host.controller: 'magic' is not one of",
+        ),
+        ('name = "x"\nduration = 1\n[[push]]\nstart = 1\nduration = 0.1\nforce = [1, 2]\n', "bad.toml: push.0.force"),
+        ("name = = broken", "bad.toml: not valid TOML"),
+    ],
+)
+def test_bad_scenarios_name_the_file_the_key_and_the_reason(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(scenario.ScenarioError) as info:
+        scenario.load(str(path))
+    assert message in str(info.value)
+
+
+def test_unknown_scenario_name_lists_the_shipped_ones():
+    with pytest.raises(scenario.ScenarioError, match="not one of .*stand"):
+        scenario.load("no-such-scenario")
+
+
+def test_the_run_command_rejects_a_bad_scenario_with_exit_2_and_one_line(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('name = "x"\nduration = -1\n')
+    assert main(["run", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.toml: duration: -1 is less than the minimum of 0.01" in err[0]
