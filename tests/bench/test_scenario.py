@@ -45,7 +45,7 @@ def test_bad_scenarios_name_the_file_the_key_and_the_reason(tmp_path, text, mess
 
 
 def test_unknown_scenario_name_lists_the_shipped_ones():
-    with pytest.raises(scenario.ScenarioError, match="not one of .*stand"):
+    with pytest.raises(scenario.ScenarioError, match=r"not one of .*stand"):
         scenario.load("no-such-scenario")
 
 
