@@ -120,6 +120,11 @@ class FirmwareState:
         self.invalid_frames += 1
         return self._error(ErrorCode.INVALID_FRAME, now_ns, message, rate_limited=True)
 
+    def report(self, code: ErrorCode, now_ns: int, message: str = "") -> list[FirmwareEvent]:
+        """A non-fatal error the board detected itself (a clamped setpoint, a saturated sensor, a mode it cannot
+        run): counted in ``last_error`` and reported at most once per code every ``error_repeat_ns``."""
+        return self._error(code, now_ns, message, rate_limited=True)
+
     def on_fault(self, code: ErrorCode, now_ns: int, message: str = "") -> list[FirmwareEvent]:
         """A fatal board error (amplifiers off until RESET)."""
         events = [] if self.state == BoardState.FAULT else self._enter(BoardState.FAULT, now_ns, message)

@@ -111,7 +111,8 @@ def joint_config_table(
     ``rotor_inertia``: motor-side inertia (kg·m²), one for all or per joint name; ``load_inertia``: per joint.
     """
     loads = load_inertia or {}
-    rotors = rotor_inertia if isinstance(rotor_inertia, Mapping) else {}
+    per_joint = isinstance(rotor_inertia, Mapping)
+    rotors = rotor_inertia if per_joint else {}
     return {
         name: JointConfig(
             name=name,
@@ -119,7 +120,7 @@ def joint_config_table(
             torque_max=float(tau),
             position_min=math.radians(q_min),
             position_max=math.radians(q_max),
-            rotor_inertia=rotors.get(name, NOMINAL_ROTOR_INERTIA) if rotors else float(rotor_inertia),
+            rotor_inertia=rotors.get(name, NOMINAL_ROTOR_INERTIA) if per_joint else float(rotor_inertia),
             load_inertia=loads.get(name, 0.0),
         )
         for name, ratio, tau, q_min, q_max in _CONVENTIONS_TABLE
