@@ -1,7 +1,14 @@
 """Gait parameters of the walking pattern (section III-B), one frozen dataclass.
 
-Defaults are the paper's fast gait: 2.4 km/h (0.667 m/s) with 0.55 m steps (section III-F). COG height
-0.8 m is a default for a 1.8 m, 40 kg robot with human proportions (the plant's model provides the exact value).
+Defaults are the paper's fast gait: 2.4 km/h (0.667 m/s) with 0.55 m steps (section III-F), with the COG
+height, double-support share and foot lift chosen on the bench's model (bench/plant/johnnie.xml, human
+proportions for 1.8 m: 0.884 m hip to ankle, ankle pitch ±45° by docs/conventions.md) so that the inverse
+kinematics follows the whole walk without touching a joint limit: at constant COG height the trailing leg's
+ankle (flat foot 0.34 m behind the hip at the end of double support) is the binding limit, and a stretched
+knee in double support the other; z_cog = 0.93 m, 10 % double support and 3 cm foot lift leave both open
+(tests/host/test_inverse_kinematics.py). The COG of the straight robot is at 1.02 m; standing at 0.93 m
+bends the knees by about 56°. Slower gaits allow a higher COG (1.2 km/h with 0.35 m steps: up to 0.97 m).
+step_width 0.18 m: the hip joints are 0.172 m apart, 8 mm more keeps the legs clear of each other.
 Foot size and friction come from docs/conventions.md via FootContact.
 """
 
@@ -31,14 +38,14 @@ class GaitParameters:
     speed: float = 0.667
     step_length: float = 0.55
     step_time: float | None = None
-    double_support_share: float = 0.2
+    double_support_share: float = 0.1
     step_width: float = 0.18
-    foot_lift: float = 0.06
+    foot_lift: float = 0.03
     lateral_zmp: Literal["middle", "inner_edge"] = "middle"
     n_steps: int = 20
     turn_per_step: float = 0.0
     ground_heights: tuple[float, ...] = ()
-    z_cog: float = 0.8
+    z_cog: float = 0.93
     zmp_margin: float = 0.02
     start_time: float = 1.0
     stop_time: float = 1.0

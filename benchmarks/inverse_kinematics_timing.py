@@ -1,0 +1,47 @@
+"""Inverse kinematics cost per host cycle: the default gait (2.4 km/h, 0.55 m steps, 20 steps, start and
+stop) sampled every 2 ms, warm-started, one IK call per cycle.
+
+Prints: time per call (median, 99th percentile, max) [µs], Newton iterations per call, largest task
+residual, joints clamped. Run: ``.venv/bin/python benchmarks/inverse_kinematics_timing.py [n_steps]``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from host_controller.gait_parameters import GaitParameters
+from host_controller.inverse_kinematics import InverseKinematics
+from host_controller.reference_trajectory import ReferenceGenerator
+
+DT = 0.002
+
+
+def main() -> None:
+    gait = GaitParameters(n_steps=int(sys.argv[1]) if len(sys.argv) > 1 else 20)
+    gen = ReferenceGenerator(gait)
+    ik = InverseKinematics()
+    ik.stand(gait)
+    times, iterations, residual, clamped = [], [], 0.0, set()
+    for t in np.arange(0.0, gen.end_time, DT):
+        ref = gen.sample(t)
+        start = time.perf_counter()
+        sol = ik.solve_reference(ref, dt=DT)
+        times.append(time.perf_counter() - start)
+        iterations.append(sol.iterations)
+        residual = max(residual, sol.residual)
+        clamped |= set(sol.clamped)
+    us = 1e6 * np.array(times)
+    print(f"{len(us)} calls over {gen.end_time:.1f} s of walk ({gait.n_steps} steps)")
+    print(f"time per call: median {np.median(us):.0f} us, p99 {np.percentile(us, 99):.0f} us, max {us.max():.0f} us")
+    print(f"iterations per call: mean {np.mean(iterations):.2f}, max {max(iterations)}")
+    print(f"largest task residual {residual:.1e} (m or rad); clamped joints: {sorted(clamped) or 'none'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,308 @@
+"""Inverse kinematics from the controlled variables x_ref (section III-B) to the 17 joint setpoints.
+
+x_ref = (x_cog, φ_U, x_Fs, φ_Fs, q_p, q_a): the whole-body COG in world (not the pelvis), the upper-body
+(torso) orientation, the sole poses, the pelvis joint and the arm joints. Here both feet are tasks (the
+support foot's pose is held), so the task is square: 3 (COG) + 3 (torso) + 2 × 6 (soles) = 18 equations for
+the 6 floating-base coordinates of the pelvis and the 12 leg joints; q_p and q_a are set directly.
+
+Solved on the host's own model (`robot_model`) with MuJoCo's kinematics and Jacobians (mj_kinematics,
+mj_comPos, mj_jacSubtreeCom of the root body for the COG, mj_jacBody, mj_jacSite) by damped least-squares
+Newton steps, warm-started from the previous solution advanced by its joint velocities, so that one or two
+steps per host cycle suffice. Joint positions are clamped to eq. 1 and the clamped joints reported. Joint
+velocities follow from the same Jacobian and the reference velocities, q̇ = J⁻¹ (ẋ_ref − J_direct q̇_direct).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from host_controller.gait_parameters import GaitParameters
+from host_controller.reference_trajectory import ReferenceState
+from host_controller.robot_model import JOINT_NAMES, RobotModel
+
+N_TASK = 18
+
+
+@dataclass(frozen=True)
+class IkConfig:
+    """tolerance: largest task error [m or rad] at which the Newton iteration stops; max_iterations per
+    call; damping: λ of the damped least-squares step (J Jᵀ + λ² I), small: it only matters near a
+    stretched knee."""
+
+    tolerance: float = 1e-7
+    max_iterations: int = 20
+    damping: float = 1e-4
+
+
+@dataclass(frozen=True)
+class TaskTarget:
+    """Desired task values and their rates, world frame, SI.
+
+    cog: COG position [m]; torso_rpy: torso (roll, pitch, yaw), ZYX Euler angles [rad]; sole_position
+    (2 × 3, left then right): sole centres [m]; sole_yaw (2,) [rad] (soles level: roll = pitch = 0);
+    direct: (pelvis_yaw, shoulder_pitch_l, shoulder_roll_l, shoulder_pitch_r, shoulder_roll_r) [rad];
+    the *_rate fields are the time derivatives (torso_rpy_rate: Euler-angle rates).
+    """
+
+    cog: np.ndarray
+    torso_rpy: np.ndarray
+    sole_position: np.ndarray
+    sole_yaw: np.ndarray
+    direct: np.ndarray
+    cog_rate: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    torso_rpy_rate: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    sole_velocity: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    sole_yaw_rate: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    direct_rate: np.ndarray = field(default_factory=lambda: np.zeros(5))
+
+    @classmethod
+    def from_reference(cls, ref: ReferenceState) -> TaskTarget:
+        lf, rf = ref.left_foot, ref.right_foot
+        return cls(
+            cog=ref.cog_position,
+            torso_rpy=ref.upper_body_rotation,
+            sole_position=np.array([lf.position, rf.position]),
+            sole_yaw=np.array([lf.yaw, rf.yaw]),
+            direct=np.concatenate(([ref.pelvis_yaw], ref.arms)),
+            cog_rate=ref.cog_velocity,
+            torso_rpy_rate=ref.upper_body_rate,
+            sole_velocity=np.array([lf.velocity, rf.velocity]),
+            sole_yaw_rate=np.array([lf.yaw_rate, rf.yaw_rate]),
+            direct_rate=np.concatenate(([ref.pelvis_yaw_rate], ref.arms_rate)),
+        )
+
+
+@dataclass(frozen=True)
+class IkSolution:
+    """q, qd: the 17 joint positions [rad] and velocities [rad/s] in the paper's order (JOINT_NAMES);
+    base_qpos: pelvis position (3) and quaternion (4, w first) in world; residual: largest task error
+    left [m or rad]; iterations: Newton steps taken; clamped: joints the last step held at an eq. 1 limit."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    base_qpos: np.ndarray
+    residual: float
+    iterations: int
+    clamped: tuple[str, ...]
+
+    def positions_by_name(self) -> dict[str, float]:
+        return dict(zip(JOINT_NAMES, self.q.tolist(), strict=True))
+
+    def velocities_by_name(self) -> dict[str, float]:
+        return dict(zip(JOINT_NAMES, self.qd.tolist(), strict=True))
+
+
+def standing_target(gait: GaitParameters) -> TaskTarget:
+    """The standing reference the gait starts from (and ends in): soles at (0, ±step_width/2, 0), yaw 0, COG
+    over the middle of the feet at z_cog, torso upright, pelvis joint and arms at zero."""
+    half = 0.5 * gait.step_width
+    return TaskTarget(
+        cog=np.array([0.0, 0.0, gait.z_cog]),
+        torso_rpy=np.zeros(3),
+        sole_position=np.array([[0.0, half, 0.0], [0.0, -half, 0.0]]),
+        sole_yaw=np.zeros(2),
+        direct=np.zeros(5),
+    )
+
+
+def euler_rate_to_angular_velocity(rpy: np.ndarray, rpy_rate: np.ndarray) -> np.ndarray:
+    """World-frame angular velocity of R = Rz(ψ)·Ry(θ)·Rx(φ) for Euler rates (φ̇, θ̇, ψ̇) [rad/s]."""
+    _, pitch, yaw = rpy
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    e = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
+    return e @ np.asarray(rpy_rate, dtype=float)
+
+
+def _quat_zyx(rpy: np.ndarray) -> np.ndarray:
+    q = np.empty(4)
+    mujoco.mju_euler2Quat(q, np.asarray(rpy, dtype=float), "XYZ")  # extrinsic x, y, z = Rz·Ry·Rx
+    return q
+
+
+class InverseKinematics:
+    """Whole-body inverse kinematics on the host's own MjModel/MjData (never the plant's).
+
+    Keeps the last solution as the warm start of the next call. `reset` puts the model back into a given
+    configuration (e.g. the standing pose) for a cold start.
+    """
+
+    def __init__(self, robot: RobotModel | None = None, config: IkConfig | None = None) -> None:
+        self.robot = robot if robot is not None else RobotModel()
+        self.config = config if config is not None else IkConfig()
+        m = self.robot.model
+        self.data = mujoco.MjData(m)
+        r = self.robot
+        base = r.base_dof_adr
+        self._unknown_dofs = np.concatenate((np.arange(base, base + 6), r.dof_adr[:12]))
+        self._direct_dofs = r.dof_adr[12:]
+        self._leg_qpos = r.qpos_adr[:12]
+        self._direct_qpos = r.qpos_adr[12:]
+        self._jac = np.zeros((N_TASK, m.nv))
+        self._qpos = m.qpos0.copy()
+        self._qdot = np.zeros(m.nv)
+        self._err = np.zeros(N_TASK)
+        self._scratch = (np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(3))
+        self.reset(self.initial_guess())
+
+    # --- public -------------------------------------------------------------------------------------------
+
+    def initial_guess(self, knee: float = 0.5) -> np.ndarray:
+        """qpos with knees bent by `knee` [rad], hips and ankles pitched to keep torso upright and soles flat,
+        pelvis lowered so the soles touch z = 0: a cold start away from the stretched-knee singularity."""
+        r = self.robot
+        qpos = self.robot.neutral_qpos()
+        for side in (0, 6):
+            qpos[r.qpos_adr[side + 2]] = -0.5 * knee
+            qpos[r.qpos_adr[side + 3]] = knee
+            qpos[r.qpos_adr[side + 4]] = -0.5 * knee
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(r.model, self.data)
+        qpos[r.base_qpos_adr + 2] -= self.data.site_xpos[r.sole_sites[0], 2]
+        return qpos
+
+    def reset(self, qpos: np.ndarray) -> None:
+        """Next warm start: this full qpos, at rest."""
+        self._qpos = np.array(qpos, dtype=float)
+        self._qdot[:] = 0.0
+
+    def stand(self, gait: GaitParameters) -> IkSolution:
+        """Cold start into the standing pose of `standing_target(gait)`; it stays the warm start."""
+        self.reset(self.initial_guess())
+        return self.solve(standing_target(gait))
+
+    def solve_reference(self, ref: ReferenceState, dt: float = 0.0) -> IkSolution:
+        return self.solve(TaskTarget.from_reference(ref), dt)
+
+    def solve(self, target: TaskTarget, dt: float = 0.0) -> IkSolution:
+        """Joint setpoints for `target`; dt [s]: time since the previous call (warm start advanced by the
+        previous joint velocities over dt, a first-order predictor)."""
+        r, m, cfg = self.robot, self.robot.model, self.config
+        qpos = self._qpos
+        if dt > 0.0:
+            mujoco.mj_integratePos(m, qpos, self._qdot, dt)
+        qpos[self._direct_qpos] = np.clip(target.direct, r.q_min[12:], r.q_max[12:])
+        goal = _Goal.of(target)
+        iterations = 0
+        clamped: tuple[str, ...] = ()
+        while True:
+            self._forward(qpos)
+            residual = self._task_error(goal)
+            if residual <= cfg.tolerance or iterations >= cfg.max_iterations:
+                break
+            self._jacobian()
+            ju = self._jac[:, self._unknown_dofs]
+            step = np.zeros(m.nv)
+            step[self._unknown_dofs] = _dls(ju, self._err, cfg.damping)
+            mujoco.mj_integratePos(m, qpos, step, 1.0)
+            clamped = self._clamp_legs(qpos)
+            iterations += 1
+        self._jacobian()
+        qdot = self._velocities(target)
+        self._qdot = qdot
+        q = qpos[r.qpos_adr].copy()
+        qd = qdot[r.dof_adr].copy()
+        base = qpos[r.base_qpos_adr : r.base_qpos_adr + 7].copy()
+        return IkSolution(q, qd, base, residual, iterations, clamped)
+
+    def task_values(self, qpos: np.ndarray) -> TaskTarget:
+        """Forward kinematics: the task variables of a full qpos (torso and sole yaw from the rotation
+        matrices; soles are assumed level). For tests and for the start pose."""
+        r, d = self.robot, self.data
+        self._forward(np.asarray(qpos, dtype=float))
+        torso = d.xmat[r.torso_body].reshape(3, 3)
+        rpy = np.array([np.arctan2(torso[2, 1], torso[2, 2]), -np.arcsin(np.clip(torso[2, 0], -1, 1)),
+                        np.arctan2(torso[1, 0], torso[0, 0])])  # fmt: skip
+        soles = [d.site_xmat[s].reshape(3, 3) for s in r.sole_sites]
+        return TaskTarget(
+            cog=d.subtree_com[r.root_body].copy(),
+            torso_rpy=rpy,
+            sole_position=np.array([d.site_xpos[s] for s in r.sole_sites]),
+            sole_yaw=np.array([np.arctan2(s[1, 0], s[0, 0]) for s in soles]),
+            direct=np.asarray(qpos)[r.qpos_adr[12:]].copy(),
+        )
+
+    # --- internals ----------------------------------------------------------------------------------------
+
+    def _forward(self, qpos: np.ndarray) -> None:
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.robot.model, self.data)
+        mujoco.mj_comPos(self.robot.model, self.data)
+
+    def _task_error(self, goal: _Goal) -> float:
+        """Fills self._err (goal − current; rotations as world-frame rotation vectors); returns its max norm."""
+        r, d, e = self.robot, self.data, self._err
+        e[0:3] = goal.cog - d.subtree_com[r.root_body]
+        e[3:6] = self._rotation_error(goal.torso_quat, d.xquat[r.torso_body])
+        for k, site in enumerate(r.sole_sites):
+            o = 6 + 6 * k
+            e[o : o + 3] = goal.sole_position[k] - d.site_xpos[site]
+            cur, _, _, _ = self._scratch
+            mujoco.mju_mat2Quat(cur, d.site_xmat[site])
+            e[o + 3 : o + 6] = self._rotation_error(goal.sole_quat[k], cur)
+        return float(np.max(np.abs(e)))
+
+    def _rotation_error(self, goal: np.ndarray, current: np.ndarray) -> np.ndarray:
+        _, neg, diff, vel = self._scratch
+        mujoco.mju_negQuat(neg, current)
+        mujoco.mju_mulQuat(diff, goal, neg)
+        mujoco.mju_quat2Vel(vel, diff, 1.0)
+        return vel.copy()
+
+    def _jacobian(self) -> None:
+        """Rows: COG (mj_jacSubtreeCom of the root body: whole-body COG), torso rotation, each sole's
+        translation and rotation; world frame, all nv columns."""
+        r, m, d, j = self.robot, self.robot.model, self.data, self._jac
+        mujoco.mj_jacSubtreeCom(m, d, j[0:3], r.root_body)
+        mujoco.mj_jacBody(m, d, None, j[3:6], r.torso_body)
+        for k, site in enumerate(r.sole_sites):
+            o = 6 + 6 * k
+            mujoco.mj_jacSite(m, d, j[o : o + 3], j[o + 3 : o + 6], site)
+
+    def _velocities(self, target: TaskTarget) -> np.ndarray:
+        """q̇ = J_u⁻¹ (ẋ_ref − J_direct q̇_direct) at the current configuration (full nv vector)."""
+        m = self.robot.model
+        xdot = np.empty(N_TASK)
+        xdot[0:3] = target.cog_rate
+        xdot[3:6] = euler_rate_to_angular_velocity(target.torso_rpy, target.torso_rpy_rate)
+        for k in range(2):
+            o = 6 + 6 * k
+            xdot[o : o + 3] = target.sole_velocity[k]
+            xdot[o + 3 : o + 6] = (0.0, 0.0, target.sole_yaw_rate[k])
+        qdot = np.zeros(m.nv)
+        qdot[self._direct_dofs] = target.direct_rate
+        xdot -= self._jac[:, self._direct_dofs] @ qdot[self._direct_dofs]
+        qdot[self._unknown_dofs] = _dls(self._jac[:, self._unknown_dofs], xdot, self.config.damping)
+        return qdot
+
+    def _clamp_legs(self, qpos: np.ndarray) -> tuple[str, ...]:
+        r = self.robot
+        legs = qpos[self._leg_qpos]
+        lo, hi = r.q_min[:12], r.q_max[:12]
+        out = (legs < lo) | (legs > hi)
+        if not out.any():
+            return ()
+        qpos[self._leg_qpos] = np.clip(legs, lo, hi)
+        return tuple(n for n, o in zip(JOINT_NAMES[:12], out, strict=True) if o)
+
+
+@dataclass(frozen=True)
+class _Goal:
+    cog: np.ndarray
+    torso_quat: np.ndarray
+    sole_position: np.ndarray
+    sole_quat: tuple[np.ndarray, np.ndarray]
+
+    @classmethod
+    def of(cls, t: TaskTarget) -> _Goal:
+        soles = tuple(_quat_zyx(np.array([0.0, 0.0, y])) for y in t.sole_yaw)
+        return cls(np.asarray(t.cog, dtype=float), _quat_zyx(t.torso_rpy), np.asarray(t.sole_position), soles)
+
+
+def _dls(jac: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:
+    """Damped least squares Jᵀ (J Jᵀ + λ² I)⁻¹ rhs."""
+    jjt = jac @ jac.T
+    jjt[np.diag_indices_from(jjt)] += damping**2
+    return jac.T @ np.linalg.solve(jjt, rhs)
