@@ -27,6 +27,10 @@ INPUT_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
+class UsageError(Exception):
+    """An option value that cannot be used (exit 2)."""
+
+
 def _demo_bus(args: argparse.Namespace) -> int:
     from bench.demo_bus import run_demo
 
@@ -96,6 +100,44 @@ def _recover(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _render(args: argparse.Namespace) -> int:
+    import os
+    import tempfile
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from bench.log_reader import BenchLogReader
+    from bench.plant.render import render_trajectory
+    from bench.plant.trajectory import Trajectory
+
+    if args.out.suffix not in (".mp4", ".gif"):
+        raise UsageError(f"{args.out}: the video format comes from the suffix: .mp4 or .gif")
+    log = BenchLogReader(args.log)
+    trajectory = Trajectory()
+    for message in log.messages(["/ground_truth"]):
+        trajectory.append(message.log_time_ns, message.data["qpos"])
+    if not len(trajectory):
+        print(f"{args.log}: no ground truth to render", file=sys.stderr)
+        return EXIT_FAILED
+    model = log.attachments().get("johnnie.xml")
+    with tempfile.TemporaryDirectory() as tmp:
+        model_path = Path(tmp) / "johnnie.xml"
+        if model is not None:  # the model the run used, from the log itself
+            model_path.write_bytes(model)
+        else:
+            from bench.run import MODEL_PATH as model_path
+        frames = render_trajectory(
+            trajectory,
+            args.out,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            model_path=model_path,
+        )
+    print(f"wrote {args.out}: {frames} frames at {args.fps:g} fps ({len(trajectory)} states in the log)")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -122,6 +164,15 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("-o", "--out", type=Path, required=True, help="the repaired log to write")
     rec.set_defaults(handler=_recover)
 
+    ren = sub.add_parser("render", help="render a log's ground truth to MP4 or GIF (offscreen, no GPU)")
+    ren.add_argument("log", type=Path)
+    ren.add_argument("-o", "--out", type=Path, required=True, help="walk.mp4 or walk.gif")
+    ren.add_argument("--fps", type=_positive_float, default=30.0)
+    ren.add_argument("--width", type=int, default=640)
+    ren.add_argument("--height", type=int, default=480)
+    ren.add_argument("--camera", choices=("side", "front"), default="side")
+    ren.set_defaults(handler=_render)
+
     analyze = sub.add_parser("analyze", help="static bus load of the communication matrix")
     analyze.add_argument("dbc", nargs="*", help="DBC files, one per bus (default: the shipped dbc/)")
     analyze.add_argument("--max-load", type=_positive_float, default=70.0, help="peak load limit in %% (70)")
@@ -143,7 +194,7 @@ def _input_errors() -> tuple[type[BaseException], ...]:
     from bench.log_reader import LogReadError
     from bench.scenario import ScenarioError
 
-    return (*INPUT_ERRORS, ScenarioError, LogReadError)
+    return (*INPUT_ERRORS, UsageError, ScenarioError, LogReadError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
