@@ -30,11 +30,13 @@ N_TASK = 18
 class IkConfig:
     """tolerance: largest task error [m or rad] at which the Newton iteration stops; max_iterations per
     call; damping: λ of the damped least-squares step (J Jᵀ + λ² I), small: it only matters near a
-    stretched knee."""
+    stretched knee; max_step: largest change of one coordinate per step [m or rad], so an unreachable
+    target (leg too short) ends in a stretched leg with a residual instead of a diverging iteration."""
 
     tolerance: float = 1e-7
     max_iterations: int = 20
     damping: float = 1e-4
+    max_step: float = 0.2
 
 
 @dataclass(frozen=True)
@@ -195,7 +197,8 @@ class InverseKinematics:
             self._jacobian()
             ju = self._jac[:, self._unknown_dofs]
             step = np.zeros(m.nv)
-            step[self._unknown_dofs] = _dls(ju, self._err, cfg.damping)
+            du = _dls(ju, self._err, cfg.damping)
+            step[self._unknown_dofs] = du * min(1.0, cfg.max_step / max(float(np.max(np.abs(du))), 1e-300))
             mujoco.mj_integratePos(m, qpos, step, 1.0)
             clamped = self._clamp_legs(qpos)
             iterations += 1
