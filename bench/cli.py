@@ -49,23 +49,37 @@ def _demo_bus(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from canbus.bus_load import matrix_load
+    from canbus.bus_load import matrix_load, response_times
 
     matrix = CommunicationMatrix.load(args.dbc or None)
     print(f"host cycle {matrix.host_cycle_ns / 1e6:g} ms; frame lengths: Davis et al. 2007 worst case")
     print(f"{'bus':6} {'bit/s':>9} {'peak bits/cycle':>16} {'peak load':>10} {'+events':>8} {'utilisation':>12}")
-    worst = 0.0
+    problems = []
     for load in matrix_load(matrix):
-        worst = max(worst, load.peak_cycle_load)
         print(
             f"{load.bus:6} {load.bitrate:>9} {load.peak_cycle_bits:>16} {load.peak_cycle_load:>10.1%} "
             f"{load.peak_with_events_load:>8.1%} {load.utilisation:>12.1%}"
         )
-    limit = args.max_load / 100
-    if worst > limit:
-        print(f"peak load {worst:.1%} exceeds the limit of {limit:.0%}", file=sys.stderr)
-        return EXIT_FAILED
-    return EXIT_OK
+        if load.peak_cycle_load > args.max_load / 100:
+            problems.append(f"{load.bus}: peak load {load.peak_cycle_load:.1%} exceeds {args.max_load:g} %")
+    method = "original q = 0 analysis (optimistic)" if args.original else "revised analysis, every instance q"
+    print(f"\nworst-case response times ({method}; deadline = period; jitter {args.jitter_us:g} µs)")
+    print(f"{'bus':6} {'message':28} {'R [µs]':>9} {'D [µs]':>9} {'busy [µs]':>10} {'q':>3}")
+    for bus in matrix.buses.values():
+        results = response_times(bus, round(args.jitter_us * 1000), original=args.original)
+        shown = results if args.all else [max(results, key=_deadline_share)]
+        for r in shown:
+            response = f"{r.response_ns / 1e3:9.1f}" if r.response_ns is not None else "unbounded"
+            busy = f"{r.busy_period_ns / 1e3:10.1f}" if r.busy_period_ns is not None else "unbounded"
+            print(f"{bus.name:6} {r.name:28} {response:>9} {r.deadline_ns / 1e3:9.1f} {busy:>10} {r.instances:>3}")
+        problems += [f"{bus.name} {r.name} can miss its deadline" for r in results if not r.schedulable]
+    for problem in problems:
+        print(problem, file=sys.stderr)
+    return EXIT_FAILED if problems else EXIT_OK
+
+
+def _deadline_share(result) -> float:
+    return float("inf") if result.response_ns is None else result.response_ns / result.deadline_ns
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -173,9 +187,12 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--camera", choices=("side", "front"), default="side")
     ren.set_defaults(handler=_render)
 
-    analyze = sub.add_parser("analyze", help="static bus load of the communication matrix")
+    analyze = sub.add_parser("analyze", help="static bus load and worst-case response times (Davis et al. 2007)")
     analyze.add_argument("dbc", nargs="*", help="DBC files, one per bus (default: the shipped dbc/)")
     analyze.add_argument("--max-load", type=_positive_float, default=70.0, help="peak load limit in %% (70)")
+    analyze.add_argument("--jitter-us", type=float, default=0.0, help="queuing jitter of every message [µs]")
+    analyze.add_argument("--original", action="store_true", help="Tindell's q = 0 analysis, for comparison")
+    analyze.add_argument("--all", action="store_true", help="every message, not only the tightest per bus")
     analyze.set_defaults(handler=_analyze)
     return parser
 

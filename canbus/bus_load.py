@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from canbus.frame_length import transmission_ns, worst_case_bits
 from canbus.matrix import MS, BusInfo, CommunicationMatrix
+from canbus.response_time import CanMessage, ResponseTime, analyse
 
 
 @dataclass(frozen=True)
@@ -90,3 +91,12 @@ def bus_load(bus: BusInfo, host_cycle_ns: int) -> BusLoad:
 
 def matrix_load(matrix: CommunicationMatrix) -> list[BusLoad]:
     return [bus_load(bus, matrix.host_cycle_ns) for bus in matrix.buses.values()]
+
+
+def response_times(bus: BusInfo, jitter_ns: int = 0, original: bool = False) -> list[ResponseTime]:
+    """Worst-case response time of every message of ``bus`` (Davis et al. 2007), deadline = its period."""
+    messages = [
+        CanMessage(t.name, t.frame_id, transmission_ns(t.bits, bus.bitrate), t.period_ns, t.period_ns, jitter_ns)
+        for t in message_timings(bus)
+    ]
+    return analyse(messages, transmission_ns(1, bus.bitrate), original=original)

@@ -62,3 +62,11 @@ def test_analyze_rejects_a_dbc_that_does_not_parse(tmp_path, capsys):
     assert main(["analyze", str(broken)]) == 2
     err = capsys.readouterr().err
     assert "broken.dbc" in err and "not a valid DBC file" in err and "Traceback" not in err
+
+
+def test_analyze_reports_response_times_and_fails_when_a_deadline_can_be_missed(capsys):
+    assert main(["analyze"]) == 0
+    out = capsys.readouterr().out
+    assert "worst-case response times (revised analysis" in out and "IMU_RATES" in out
+    assert main(["analyze", "--jitter-us", "1500"]) == 1
+    assert "can miss its deadline" in capsys.readouterr().err
