@@ -52,7 +52,11 @@ class AnkleTorqueDesign:
     """Design of the foot torque loop (both axes alike).
 
     ``torque_gain``: K_T; ``damping``: ζ_T at ``contact_stiffness`` (C_F about x, C_F about y; N·m/rad);
-    ``observer_cutoff_hz``: Q;
+    ``observer_cutoff_hz``: Q; ``damping_highpass_hz``: corner of a first-order high-pass on the q̇ of the damping
+    term (0: none). With the foot on the ground the contact mode is fast (≈ 100 Hz on a stiff sole) while the
+    body sways slowly over the foot; undamped by the high-pass, B·q̇ of a sway at constant q̇ is a steady torque
+    error (B = 300 N·m·s/rad on the stiff sole: 0.01 rad/s of sway costs 3 N·m). A corner of a few Hz keeps the
+    damping of the contact mode (1° of phase at 100 Hz for 2 Hz) and lets the sway through without error;
     ``foot_length``/``foot_width``: l_x, l_y of eq. 4 (m); ``sensor_height``: F/T origin above the sole (m).
     """
 
@@ -60,6 +64,7 @@ class AnkleTorqueDesign:
     damping: float = 0.7
     contact_stiffness: tuple[float, float] = (2000.0, 2000.0)
     observer_cutoff_hz: float = 40.0
+    damping_highpass_hz: float = 0.0
     sample_period: float = 400e-6
     foot_length: float = 0.24
     foot_width: float = 0.12
@@ -95,11 +100,15 @@ class FootTorqueAxis:
             )
         )
         self.torque = 0.0  # last joint torque command, N·m
+        self._slow_velocity: float | None = None  # low-passed q̇ removed from the damping term, rad/s
+        corner = design.damping_highpass_hz
+        self._highpass_beta = 1.0 - math.exp(-2.0 * math.pi * corner * design.sample_period) if corner > 0 else 0.0
 
     def reset(self) -> None:
         """Forget the observer's history (mode switch, amplifiers were off)."""
         self.observer.reset()
         self.torque = 0.0
+        self._slow_velocity = None
 
     def update(self, reference: float, measured: float, velocity: float, applied: float | None = None) -> float:
         """Joint torque command (N·m) tracking the foot torque ``reference`` (N·m).
@@ -111,7 +120,12 @@ class FootTorqueAxis:
         last = self.torque if applied is None else applied
         disturbance = self.observer.update(last + measured, velocity)
         gain = self.design.torque_gain
-        self.torque = -(1.0 + gain) * reference + gain * measured - self.damping_gain * velocity - disturbance
+        damped = velocity
+        if self._highpass_beta:
+            slow = velocity if self._slow_velocity is None else self._slow_velocity
+            self._slow_velocity = slow = slow + self._highpass_beta * (velocity - slow)
+            damped = velocity - slow
+        self.torque = -(1.0 + gain) * reference + gain * measured - self.damping_gain * damped - disturbance
         return self.torque
 
 

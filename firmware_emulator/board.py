@@ -62,9 +62,13 @@ from firmware_emulator.wiring import BoardSensors
 SAMPLE_PERIOD_NS = 400_000
 """The board's control period (section III-C: the ankle torque loop samples at 0.4 ms)."""
 
-STIFF_SOLE_DESIGN = AnkleTorqueDesign(torque_gain=0.0, contact_stiffness=(34560.0, 138240.0), sensor_height=0.035)
+STIFF_SOLE_DESIGN = AnkleTorqueDesign(
+    torque_gain=0.0, contact_stiffness=(34560.0, 138240.0), sensor_height=0.035, damping_highpass_hz=10.0
+)
 """The foot torque loop for the plant's compliant-but-stiff sole (C_F about x, y in N·m/rad): K_T = 0 (see
-:mod:`ankle_torque_controller`); the F/T sensor origin is 35 mm above the sole (foot drawing)."""
+:mod:`ankle_torque_controller`); the damping is high-passed at 10 Hz (6° of phase at the 100 Hz contact mode) so
+that the body's sway over the foot leaves no torque error; the F/T sensor origin is 35 mm above the sole (foot
+drawing)."""
 
 GYRO_RANGE = math.radians(150.0)  # rad/s, CRS04
 ACCEL_RANGE = 2.0 * 9.81  # m/s², CXL02TG3
