@@ -101,6 +101,52 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK if outcome.passed else EXIT_FAILED
 
 
+def _timing(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+
+    from bench.budgets import load_budgets, violations
+    from bench.log_reader import BenchLogReader
+    from bench.timing_analysis import analyse_log
+
+    budgets = load_budgets(args.budget) if args.budget else {}
+    report = analyse_log(BenchLogReader(args.log))
+    failed = violations(report, budgets)
+    if args.json:
+        print(json.dumps({**dataclasses.asdict(report), "violations": failed}, indent=2))
+    else:
+        _print_timing(report)
+        for line in failed:
+            print(f"budget violated: {line}", file=sys.stderr)
+        if args.budget and not failed:
+            print(f"every budget of {args.budget} holds")
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def _print_timing(report) -> None:
+    print(f"{report.duration_s:.3f} s of traffic")
+    print(f"{'bus':6} {'frames':>8} {'mean':>7} {'peak':>7} {'mean wc':>8} {'peak wc':>8}")
+    for bus, b in report.buses.items():
+        print(
+            f"{bus:6} {b.frames:>8} {b.mean_load:>7.1%} {b.peak_load:>7.1%} {b.mean_load_worst_case:>8.1%} "
+            f"{b.peak_load_worst_case:>8.1%}"
+        )
+    print(f"{'message':30} {'cycle':>6} {'period':>8} {'jitter':>8} {'max gap':>8}  [ms]")
+    for name, m in report.messages.items():
+        print(f"{name:30} {m.cycle_ms:>6g} {m.period_ms:>8.3f} {m.jitter_ms:>8.3f} {m.max_gap_ms:>8.3f}")
+    for label, p in (
+        ("SYNC -> feedback", report.sync_to_feedback_us),
+        ("sample -> setpoint", report.sample_to_setpoint_us),
+        ("setpoint -> motor", report.setpoint_to_motor_us),
+        ("host compute", report.host_compute_us),
+    ):
+        print(f"{label:20} p50 {p.p50:8.1f} µs  p99 {p.p99:8.1f} µs  max {p.max:8.1f} µs  (n={p.count})")
+    print(
+        f"host cycles {report.host_cycles}, deadline misses {report.deadline_misses}, "
+        f"unknown frames {report.unknown_frames}, invalid frames {report.invalid_frames}"
+    )
+
+
 def _recover(args: argparse.Namespace) -> int:
     from bench.recover import recover
 
@@ -173,6 +219,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(handler=_run)
 
+    tim = sub.add_parser("timing", help="bus load, periods, latencies and host timing of a log; check budgets")
+    tim.add_argument("log", type=Path)
+    tim.add_argument("--budget", type=Path, help="budgets TOML (e.g. budgets.toml); exit 1 if one is violated")
+    tim.add_argument("--json", action="store_true", help="machine-readable output")
+    tim.set_defaults(handler=_timing)
+
     rec = sub.add_parser("recover", help="salvage the MCAP log of a bench that was killed")
     rec.add_argument("log", type=Path, help="the broken log")
     rec.add_argument("-o", "--out", type=Path, required=True, help="the repaired log to write")
@@ -209,9 +261,9 @@ def _positive_float(text: str) -> float:
 
 def _input_errors() -> tuple[type[BaseException], ...]:
     from bench.log_reader import LogReadError
-    from bench.scenario import ScenarioError
+    from bench.toml_config import ConfigError
 
-    return (*INPUT_ERRORS, UsageError, ScenarioError, LogReadError)
+    return (*INPUT_ERRORS, UsageError, ConfigError, LogReadError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

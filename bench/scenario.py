@@ -8,26 +8,19 @@ maximum of 2.0``.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-import jsonschema
+from bench.toml_config import ConfigError, load_toml
+from bench.toml_config import integer as _integer
+from bench.toml_config import number as _number
 
 SCENARIO_DIR = Path(str(resources.files("bench") / "scenarios"))
 
 
-class ScenarioError(Exception):
+class ScenarioError(ConfigError):
     """A scenario file that cannot be used; the message names the file, the key and why."""
-
-
-def _number(minimum: float, maximum: float, description: str) -> dict:
-    return {"type": "number", "minimum": minimum, "maximum": maximum, "description": description}
-
-
-def _integer(minimum: int, maximum: int, description: str) -> dict:
-    return {"type": "integer", "minimum": minimum, "maximum": maximum, "description": description}
 
 
 _VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
@@ -155,19 +148,9 @@ def resolve(name_or_path: str) -> Path:
 def load(name_or_path: str) -> Scenario:
     path = resolve(name_or_path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text file") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(SCHEMA).iter_errors(raw))
-    if error is not None:
-        key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
-        raise ScenarioError(f"{path.name}: {key}: {error.message}")
+        raw, text = load_toml(path, SCHEMA)
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
     pushes = tuple(
         PushSpec(p["start"], p["duration"], tuple(p["force"]), p.get("body", "torso")) for p in raw.get("push", [])
     )

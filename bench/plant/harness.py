@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+from bench.plant.crane import StartCrane
 from bench.plant.lockstep_master import LockstepMaster
 from bench.plant.plant import TICK_NS, PDHold, Plant, SensorReadings
 from bench.plant.trajectory import Trajectory
@@ -68,6 +69,7 @@ class PlantRunner:
     hold: PDHold | None = None
     record_every: int = 0  # ticks between recorded states, 0: none
     observers: list[Callable[[Plant], None]] = field(default_factory=list)  # called every tick (telemetry)
+    crane: StartCrane | None = None  # holds the start pose until the boards enable every amplifier
 
     def _tick(self, result: RunResult) -> None:
         p = self.plant
@@ -79,7 +81,10 @@ class PlantRunner:
         if self.hold is not None:
             p.set_commands(self.hold.torque(p.joint_positions(), p.joint_velocities()))
         elif self.wiring is not None:
-            p.apply_board_commands(self.wiring.commands())
+            if self.crane is not None:
+                self.crane.apply(p, self.wiring.commands())
+            else:
+                p.apply_board_commands(self.wiring.commands())
         if self.record_every and p.tick % self.record_every == 0:
             result.trajectory.append(p.t_ns, p.data.qpos)
         for observer in self.observers:

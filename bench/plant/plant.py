@@ -211,6 +211,11 @@ class Plant:
         self._torque_cmd = np.asarray(joint_torque, dtype=float).copy()
         self._enable = np.broadcast_to(np.asarray(enable, dtype=bool), self._torque_cmd.shape).copy()
 
+    @property
+    def amplifiers_enabled(self) -> np.ndarray:
+        """Which joints' amplifiers the boards have switched on (``JOINT_NAMES`` order)."""
+        return self._enable.copy()
+
     def apply_board_commands(self, commands: Mapping[str, BoardCommands]) -> None:
         """Set the commands of the boards given (joints of other boards keep their previous command)."""
         for board, cmd in commands.items():

@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from bench.plant.crane import StartCrane
 from bench.plant.drive import GearFriction
 from bench.plant.harness import PlantRunner, PlantWiring
 from bench.plant.lockstep_master import LockstepMaster
@@ -87,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 hold if args.pd_hold else None,
                 record_every=args.record_every if args.record else 0,
                 observers=[PlantReporter(telemetry, args.progress)],
+                crane=StartCrane(hold),
             )
             run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime
             result = run(ticks)

@@ -1,0 +1,114 @@
+"""The impedance controller of section III-E: trajectory adaptation in three layers (Fig. 7).
+
+1. reference trajectories of the controlled variables x_ref (section III-B, :mod:`reference_trajectory`);
+2. their adaptation by the ankle cascade of Fig. 10 (:mod:`ankle_impedance`, gains by pole placement on the
+   linearised pendulum of eq. 15–17, :mod:`impedance_gains`) and the mapping to joint space by inverse kinematics
+   on the host's own model (:mod:`inverse_kinematics`);
+3. the joint PD loops with friction observers on the boards (K1, K2), which get position and velocity setpoints.
+
+At start the robot is brought from the pose it stands in to the gait's standing pose with a fifth-order blend
+over ``settle_s``; the gait (which itself starts and ends standing) follows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from canbus.protocol import ControlMode
+from host_controller.ankle_impedance import AnkleImpedanceController
+from host_controller.gait_parameters import GaitParameters
+from host_controller.host import JointSetpoints
+from host_controller.impedance_gains import CascadeGains, PendulumModel, design_cascade_gains
+from host_controller.inverse_kinematics import InverseKinematics
+from host_controller.quintic import BoundaryState, Quintic
+from host_controller.reference_trajectory import ReferenceGenerator, SupportPhase
+from host_controller.robot_model import JOINT_NAMES
+from host_controller.robot_state import RobotState
+
+# Rotational contact stiffness C_F [N·m/rad] of the feet (the plant model's sole pads, eq. 15): about x (roll)
+# and y (pitch). The host's own model of the robot; see bench/plant/johnnie.xml's header for the derivation.
+CONTACT_STIFFNESS = {"roll": 34_560.0, "pitch": 138_240.0}
+_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
+_FEET = {"l": SupportPhase.LEFT, "r": SupportPhase.RIGHT}
+
+
+class ImpedanceWalkController:
+    """Walks the gait ``gait`` with ankle impedance control (``impedance=False``: pure trajectory playback)."""
+
+    mode = ControlMode.POSITION
+    walks = True
+
+    def __init__(
+        self, gait: GaitParameters, settle_s: float = 1.0, impedance: bool = True, cycle_s: float = 0.002
+    ) -> None:
+        self.gait = gait
+        self.settle_s = settle_s
+        self.impedance = impedance
+        self.cycle_s = cycle_s
+        self.ik = InverseKinematics()
+        self.stand_q = self.ik.stand(gait).q.copy()
+        self.reference = ReferenceGenerator(gait)
+        mass = self.ik.robot.mass
+        self.gains = {
+            axis: design_cascade_gains(PendulumModel.from_mass(mass, gait.z_cog, stiffness))
+            for axis, stiffness in CONTACT_STIFFNESS.items()
+        }
+        lengths = {"roll": gait.foot.width_y, "pitch": gait.foot.length_x}  # eq. 4: T_x by l_y, T_y by l_x
+        self.ankles = {
+            (foot, axis): AnkleImpedanceController(self.gains[axis], lengths[axis]) for foot in _FEET for axis in lengths
+        }
+        self._t0_ns = 0
+        self._blend: list[Quintic] = []
+        self.adaptation = {key: 0.0 for key in self.ankles}
+
+    def start(self, t_ns: int, state: RobotState) -> None:
+        self._t0_ns = t_ns
+        self._blend = [
+            Quintic(0.0, self.settle_s, BoundaryState(float(a)), BoundaryState(float(b)))
+            for a, b in zip(state.q, self.stand_q, strict=True)
+        ]
+
+    @property
+    def finished(self) -> bool:
+        return False  # the host keeps standing after the gait; see `gait_done`
+
+    def gait_done(self, t_ns: int) -> bool:
+        return (t_ns - self._t0_ns) / 1e9 > self.settle_s + self.reference.end_time
+
+    def setpoints(self, t_ns: int, state: RobotState) -> JointSetpoints:
+        t = (t_ns - self._t0_ns) / 1e9
+        if t < self.settle_s:
+            samples = [blend.evaluate(t) for blend in self._blend]
+            q = np.array([s[0] for s in samples])
+            qd = np.array([s[1] for s in samples])
+            return JointSetpoints(q, qd, np.zeros_like(q), self.mode)
+        ref = self.reference.sample(min(t - self.settle_s, self.reference.end_time))
+        solution = self.ik.solve_reference(ref, dt=self.cycle_s)
+        q, qd = solution.q.copy(), solution.qd.copy()
+        if self.impedance:
+            self._adapt(q, ref.support, state)
+        return JointSetpoints(q, qd, np.zeros_like(q), self.mode)
+
+    def _adapt(self, q: np.ndarray, support: SupportPhase, state: RobotState) -> None:
+        """Fig. 10 on every loaded support foot: ankle roll from the lateral, ankle pitch from the sagittal loop."""
+        roll, pitch = state.orientation[0], state.orientation[1]
+        rate_x, rate_y = state.rate[0], state.rate[1]
+        for foot, phase in _FEET.items():
+            wrench = state.feet[foot]
+            supporting = support in (phase, SupportPhase.DOUBLE) and wrench.loaded
+            for axis, (angle, rate, torque) in {
+                "roll": (roll, rate_x, wrench.torque[0]),
+                "pitch": (pitch, rate_y, wrench.torque[1]),
+            }.items():
+                controller = self.ankles[(foot, axis)]
+                if not supporting:
+                    controller.reset()
+                    self.adaptation[(foot, axis)] = 0.0
+                    continue
+                delta = controller.update(angle, rate, torque, wrench.fz, self.cycle_s)
+                self.adaptation[(foot, axis)] = delta
+                q[_INDEX[f"ankle_{axis}_{foot}"]] += delta
+
+    @staticmethod
+    def gain_table(gains: dict[str, CascadeGains]) -> dict[str, dict[str, float]]:
+        return {axis: {k: float(getattr(g, k)) for k in ("k1", "k2", "k4", "k5", "k6", "k7")} for axis, g in gains.items()}
