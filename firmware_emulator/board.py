@@ -17,7 +17,8 @@ Per step, in this order (as the firmware's periodic task does):
 
    * ``NMT`` for the board's node id or 0: ENABLE, DISABLE, RESET, SET_MODE (:class:`FirmwareState`);
    * ``SYNC``: send the OnSync frames whose phase the cycle counter hits (:mod:`board_schedule`), sampled now;
-   * ``SETPOINT_<joint>``: the joint's setpoint, which also feeds the watchdog;
+   * ``SETPOINT_<joint>``: the joint's setpoint, which also feeds the watchdog (on the imu board, which gets no
+     setpoints, SYNC feeds it);
 3. advance the firmware timers (boot, watchdog, safe hold);
 4. run the control loop: per joint :class:`JointController` in the board's mode; in ``ANKLE_TORQUE`` mode the
    ankle joints track the foot torques T_x (roll), T_y (pitch) of the setpoints' ``torque`` with the
@@ -350,6 +351,8 @@ class Board:
 
     def _on_sync(self, signals: dict, frame: Frame) -> None:
         cycle = int(signals["cycle"])
+        if not self.joints:
+            self.firmware.on_setpoint(self._now)  # a board without setpoints (imu) watches the host's SYNC
         for slot in self._sync_slots:
             if slot.due(cycle, self.host_cycle_ns):
                 self._send(slot.name)

@@ -99,12 +99,19 @@ def test_imu_sends_angles_and_rates_each_sync_and_accelerations_every_fifth():
     bench = BoardBench("imu")
     roll = 0.1
     bench.accel = 9.81 * np.array([0.0, np.sin(roll), np.cos(roll)])
+    bench.nmt(BoardCommand.ENABLE)  # in BOOT: rejected, the sensor publishes anyway
     bench.run(0.05)
     cycles = {n: [(f.t_ns - 400_000) // (2 * MS) for f in bench.frames(n)] for n in ("IMU_ANGLES", "IMU_ACCEL")}
     assert cycles["IMU_ANGLES"] == list(range(25)) and len(bench.frames("IMU_RATES")) == 25
     assert cycles["IMU_ACCEL"] == [2, 7, 12, 17, 22]
     assert bench.frames("IMU_ANGLES")[-1].signals["roll"] == pytest.approx(roll, abs=2e-4)
     assert bench.frames("IMU_ACCEL")[-1].signals["acc_y"] == pytest.approx(9.81 * np.sin(roll), abs=1e-3)
+    bench.nmt(BoardCommand.ENABLE)
+    bench.run(0.1)  # no setpoints for a sensor board: the host's SYNC keeps its watchdog fed
+    assert bench.board.firmware.state == BoardState.ENABLED
+    bench.sync = False
+    bench.run(0.02)
+    assert bench.board.firmware.state == BoardState.SAFE_HOLD
 
 
 def test_watchdog_holds_with_damping_then_ramps_the_torque_to_zero_and_switches_off():
