@@ -21,11 +21,12 @@ from canbus.frame_length import exact_bits, transmission_ns
 
 
 def arbitration_key(frame: Frame) -> tuple:
-    """Bus priority of a frame: identifier (extended after standard of the same base id), then its data as a
-    deterministic tie-break for the illegal case of two nodes sending one id at once. Only what every node sees
-    on the wire enters the key, so every node's model orders identically."""
+    """Bus priority of a frame: its identifier (an extended id after the standard id of the same base). Frames of
+    equal key keep the order they were queued in — a node's transmit queue is FIFO for one identifier (NMT
+    SET_MODE before ENABLE) — so sorts by this key must be stable. Only what every node sees on the wire enters
+    the key, so every node's model orders identically."""
     base = frame.arbitration_id >> 18 if frame.is_extended_id else frame.arbitration_id
-    return (base, frame.is_extended_id, frame.arbitration_id, frame.data)
+    return (base, frame.is_extended_id, frame.arbitration_id)
 
 
 @dataclass(frozen=True, slots=True)

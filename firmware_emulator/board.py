@@ -105,10 +105,14 @@ class BoardConfig:
     from the DBC, so ``watchdog_cycles`` counts the board's own setpoint cycles: 4 ms on the arms);
     ``stance_force_on``/``swing_force_off``: F_z hysteresis (N) of the foot torque loop;
     ``encoder_counter_bits``: the C167CS's 16-bit GPT1 timers (None: use the wired count as is).
+    ``joint_design.observer_limit``: on the robot the friction observer compensates friction only (at most 5 % of
+    tau_max; the gear friction is ~3 %), while loads are the host's torque feed-forward: an unbounded observer
+    also "compensates" the coupling of the standing robot's joints through the ground and makes it rock with
+    growing amplitude (found on the bench in the standing scenario).
     """
 
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)
-    joint_design: JointControlDesign = field(default_factory=JointControlDesign)
+    joint_design: JointControlDesign = field(default_factory=lambda: JointControlDesign(observer_limit=0.05))
     ankle_design: AnkleTorqueDesign = STIFF_SOLE_DESIGN
     crossover: CrossoverFilterConfig = field(default_factory=CrossoverFilterConfig)
     orientation: ComplementaryFilterConfig = field(default_factory=ComplementaryFilterConfig)

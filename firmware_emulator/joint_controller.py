@@ -55,6 +55,7 @@ class JointControlDesign:
 
     ``bandwidth_hz``/``damping``: natural frequency f_n and damping ratio ζ of the closed position loop;
     ``velocity_bandwidth_hz``: velocity-mode loop; ``observer_cutoff_hz``: Q-filter of the friction observer;
+    ``observer_limit``: the largest torque the friction observer may compensate, as a share of tau_max;
     ``coulomb_friction`` (N·m), ``viscous_friction`` (N·m·s/rad), ``friction_velocity`` (rad/s, tanh smoothing):
     the nominal friction model of torque mode; ``max_extrapolation``: s, normally the host cycle.
     """
@@ -64,6 +65,7 @@ class JointControlDesign:
     velocity_bandwidth_hz: float = 30.0
     friction_observer: bool = True
     observer_cutoff_hz: float = 40.0
+    observer_limit: float = 1.0
     coulomb_friction: float = 0.0
     viscous_friction: float = 0.0
     friction_velocity: float = 0.01
@@ -107,7 +109,7 @@ class JointController:
                 nominal_inertia=joint.reflected_inertia,
                 cutoff_hz=self.design.observer_cutoff_hz,
                 sample_period=self.design.sample_period,
-                limit=joint.torque_max,
+                limit=self.design.observer_limit * joint.torque_max,
             )
         )
         self._dt = self.design.sample_period

@@ -94,3 +94,10 @@ def test_enqueue_order_within_an_instant_does_not_change_the_outcome(items, rnd)
     assert run(frames) == run(shuffled)
     starts = [s for _, s, _ in run(frames)]
     assert starts == sorted(starts)
+
+
+def test_frames_with_one_identifier_leave_in_the_order_they_were_queued():
+    model = BusTimingModel(1_000_000)
+    for command in (4, 1, 2):  # SET_MODE, ENABLE, DISABLE as a node queued them
+        model.enqueue(_frame(0x000, bytes([command, 0, 0])), 0)
+    assert [d.frame.data[0] for d in model.advance(10_000 * US)] == [4, 1, 2]

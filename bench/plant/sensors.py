@@ -65,9 +65,9 @@ class SensorConfig:
     gyro_bandwidth_hz: float = 85.0
     accel_range: float = 2.0 * G  # m/s^2
     accel_bandwidth_hz: float = 50.0  # assumed (the paper gives only the range)
-    ft_bandwidth_hz: float = 250.0
-    force_range: tuple[float, float, float] = (500.0, 500.0, 2000.0)  # N, assumed (jogging loads)
-    torque_range: tuple[float, float, float] = (100.0, 100.0, 50.0)  # N m, assumed
+    # measuring ranges sized for jogging loads, the ranges of the DBC's F/T signals (dbc/README.md)
+    force_range: tuple[float, float, float] = (2400.0, 2400.0, 3000.0)  # N
+    torque_range: tuple[float, float, float] = (200.0, 400.0, 80.0)  # N m
 
     @classmethod
     def ideal(cls, gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> SensorConfig:
@@ -139,11 +139,13 @@ class Accelerometer:
 
 
 class FootForceTorque:
-    """One six-axis F/T sensor: (Fx, Fy, Fz, Tx, Ty, Tz) ground on foot, sensor frame, 250 Hz, range, noise."""
+    """One six-axis F/T sensor: (Fx, Fy, Fz, Tx, Ty, Tz) ground on foot, sensor frame, range, noise.
+
+    The strain-gauge bridges follow the load far faster than the bench samples; the 250 Hz crossover of the
+    paper is the ankle board's evaluation filter (firmware_emulator/crossover_filter.py), not applied here."""
 
     def __init__(self, config: SensorConfig, rng: np.random.Generator) -> None:
         self.config, self.rng = config, rng
-        self.lag = FirstOrderLag(config.ft_bandwidth_hz, np.zeros(6))
         self.range = np.array(config.force_range + config.torque_range)
 
     def update(self, wrench: np.ndarray, dt: float | None) -> np.ndarray:
@@ -152,8 +154,7 @@ class FootForceTorque:
             [self.rng.normal(0.0, n.force_std, 3) if n.force_std else np.zeros(3),
              self.rng.normal(0.0, n.torque_std, 3) if n.torque_std else np.zeros(3)]
         )  # fmt: skip
-        filtered = self.lag.update(wrench, dt)
-        return np.clip(filtered + noise, -self.range, self.range)
+        return np.clip(np.asarray(wrench, dtype=float) + noise, -self.range, self.range)
 
 
 class CurrentSensor:

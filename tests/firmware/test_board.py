@@ -194,7 +194,8 @@ def test_position_step_through_can_rises_in_the_documented_time():
     documented = step_rise_time(JointControlDesign())
     assert rise == pytest.approx(documented, abs=0.004)  # feedback every 2 ms
     assert q.max() < step * 1.05 and q[-1] == pytest.approx(step, abs=2e-4)
-    assert frames[-1].signals["torque"] == pytest.approx(0.0, abs=1.0)
+    # at rest the torque stays within the friction observer's bound (5 % of tau_max, BoardConfig)
+    assert abs(frames[-1].signals["torque"]) <= 0.05 * 40.0 + 0.01
 
 
 def test_a_setpoint_beyond_the_joint_limit_is_clamped_flagged_and_reported():
