@@ -1,9 +1,9 @@
 """Write the communication matrix: one DBC per CAN bus of Johnnie, from the topology below.
 
-Run ``python -m dbc.generate`` after changing the topology; ``tests/test_dbc.py`` fails while the committed
-DBC files differ from what this writes. The reasons for every choice (bus count, bit rate, joint-to-board
-assignment, host cycle, scalings) are in ``dbc/README.md``; joint drive data (gear ratio, limits) are the ones
-of the plant model ``bench/plant/johnnie.xml`` and ``docs/conventions.md``.
+Run ``python -m dbc.generate`` after changing the topology or ``joints.toml``; ``tests/test_dbc.py`` fails while
+the committed DBC files differ from what this writes. The reasons for every choice (bus count, bit rate,
+joint-to-board assignment, host cycle, scalings) are in ``dbc/README.md``; the joint drive data (gear ratio,
+limits) come from ``dbc/joints.toml``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from canbus.protocol import BoardCommand, BoardState, ControlMode, ErrorCode, HostState, JointStatus
+from dbc import ENCODER_COUNTS_PER_REV, ROTOR_SPEED_LIMIT_RPM, JointDrive, joint_drives
 
 DBC_DIR = Path(__file__).resolve().parent
 BITRATE = 1_000_000  # bit/s: the C167CS on-chip CAN 2.0B module's maximum
@@ -25,30 +26,17 @@ IMU_ACCEL_MS = 10
 STATUS_OFFSET_MS = 50
 NMT_MIN_INTERVAL_MS = 20  # host sends at most one NMT command per 10 host cycles per bus
 ERROR_MIN_INTERVAL_MS = 100  # a board reports at most one error per 100 ms; counters carry the rest
-ROTOR_SPEED_LIMIT_RPM = 12000  # eq. 2, every motor
-ENCODER_COUNTS_PER_REV = 2000  # HP 5550: 500 lines, 2 channels, 4-fold evaluation
 LIMIT_MARGIN = math.radians(5)  # DBC range beyond eq. 1 so that a clamped setpoint stays observable
 
 
-@dataclass(frozen=True)
-class Joint:
-    """Drive data of one joint (docs/conventions.md)."""
+def counts_per_rad(joint: JointDrive) -> float:
+    """Motor encoder counts per joint radian: 2000 per motor revolution through the gear."""
+    return ENCODER_COUNTS_PER_REV * joint.gear / (2 * math.pi)
 
-    name: str
-    index: int  # the paper's order, 0..16; CAN ids SETPOINT 0x100+index, FEEDBACK 0x180+index
-    gear: int
-    tau_max: float  # N·m, eq. 3
-    q_min_deg: float  # eq. 1
-    q_max_deg: float
 
-    @property
-    def counts_per_rad(self) -> float:
-        return ENCODER_COUNTS_PER_REV * self.gear / (2 * math.pi)
-
-    @property
-    def speed_limit(self) -> float:
-        """Joint speed limit in rad/s from the rotor-speed limit (eq. 2)."""
-        return ROTOR_SPEED_LIMIT_RPM * 2 * math.pi / 60 / self.gear
+def speed_limit(joint: JointDrive) -> float:
+    """Joint speed limit in rad/s from the rotor-speed limit (eq. 2)."""
+    return ROTOR_SPEED_LIMIT_RPM * 2 * math.pi / 60 / joint.gear
 
 
 @dataclass(frozen=True)
@@ -63,27 +51,7 @@ class Board:
     foot: str = ""  # "l" / "r" for ankle boards
 
 
-def _joints() -> dict[str, Joint]:
-    leg = [
-        ("hip_yaw", 100, 40, -45, 45),
-        ("hip_roll", 160, 100, -30, 30),
-        ("hip_pitch", 100, 120, -100, 30),
-        ("knee", 100, 120, -2, 130),
-        ("ankle_pitch", 100, 80, -45, 45),
-        ("ankle_roll", 100, 60, -30, 30),
-    ]
-    rows = [(f"{n}_{side}", *rest) for side in "lr" for n, *rest in leg]
-    rows += [
-        ("pelvis_yaw", 100, 30, -45, 45),
-        ("shoulder_pitch_l", 100, 20, -90, 90),
-        ("shoulder_roll_l", 100, 20, -10, 90),
-        ("shoulder_pitch_r", 100, 20, -90, 90),
-        ("shoulder_roll_r", 100, 20, -90, 10),
-    ]
-    return {name: Joint(name, i, gear, tau, lo, hi) for i, (name, gear, tau, lo, hi) in enumerate(rows)}
-
-
-JOINTS = _joints()
+JOINTS = joint_drives()
 BOARDS = {
     b.name: b
     for b in (
@@ -172,11 +140,11 @@ def _counter(start: int, length: int, receivers: tuple[str, ...]) -> Signal:
     return Signal("counter", start, length, False, 1, 0, top, "", "alive counter, +1 per frame", receivers)
 
 
-def _joint_messages(joint: Joint, board: Board) -> list[Message]:
-    pos_factor = 1 / joint.counts_per_rad
+def _joint_messages(joint: JointDrive, board: Board) -> list[Message]:
+    pos_factor = 1 / counts_per_rad(joint)
     q_lo = math.radians(joint.q_min_deg) - LIMIT_MARGIN
     q_hi = math.radians(joint.q_max_deg) + LIMIT_MARGIN
-    v_max = round(1.2 * joint.speed_limit, 2)
+    v_max = round(1.2 * speed_limit(joint), 2)
     t_max = round(1.25 * joint.tau_max, 1)
     to_board, to_host = (board.name,), ("host",)
     velocity_res = pos_factor / (HOST_CYCLE_MS / 1000)  # one count per host cycle

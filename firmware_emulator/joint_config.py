@@ -10,6 +10,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from dbc import joint_drives
+
 ROTOR_SPEED_LIMIT = 12000.0 * 2.0 * math.pi / 60.0
 """Rotor speed limit of every motor, rad/s (12000 rpm, eq. 2)."""
 
@@ -80,33 +82,11 @@ class JointConfig:
         return limit * max(0.0, (self.velocity_max - speed) / (self.velocity_max - start))
 
 
-_CONVENTIONS_TABLE: tuple[tuple[str, float, float, float, float], ...] = (
-    # name, N, tau_max [N·m], q_min [deg], q_max [deg] — docs/conventions.md
-    ("hip_yaw_l", 100, 40, -45, 45),
-    ("hip_roll_l", 160, 100, -30, 30),
-    ("hip_pitch_l", 100, 120, -100, 30),
-    ("knee_l", 100, 120, -2, 130),
-    ("ankle_pitch_l", 100, 80, -45, 45),
-    ("ankle_roll_l", 100, 60, -30, 30),
-    ("hip_yaw_r", 100, 40, -45, 45),
-    ("hip_roll_r", 160, 100, -30, 30),
-    ("hip_pitch_r", 100, 120, -100, 30),
-    ("knee_r", 100, 120, -2, 130),
-    ("ankle_pitch_r", 100, 80, -45, 45),
-    ("ankle_roll_r", 100, 60, -30, 30),
-    ("pelvis_yaw", 100, 30, -45, 45),
-    ("shoulder_pitch_l", 100, 20, -90, 90),
-    ("shoulder_roll_l", 100, 20, -10, 90),
-    ("shoulder_pitch_r", 100, 20, -90, 90),
-    ("shoulder_roll_r", 100, 20, -90, 10),
-)
-
-
 def joint_config_table(
     rotor_inertia: float | Mapping[str, float] = NOMINAL_ROTOR_INERTIA,
     load_inertia: Mapping[str, float] | None = None,
 ) -> dict[str, JointConfig]:
-    """The 17 joints of docs/conventions.md in the paper's order, keyed by joint name.
+    """The 17 joints of ``dbc/joints.toml`` (the matrix's joint table) in the paper's order, keyed by name.
 
     ``rotor_inertia``: motor-side inertia (kg·m²), one for all or per joint name; ``load_inertia``: per joint.
     """
@@ -116,12 +96,12 @@ def joint_config_table(
     return {
         name: JointConfig(
             name=name,
-            gear_ratio=float(ratio),
-            torque_max=float(tau),
-            position_min=math.radians(q_min),
-            position_max=math.radians(q_max),
+            gear_ratio=float(drive.gear),
+            torque_max=drive.tau_max,
+            position_min=math.radians(drive.q_min_deg),
+            position_max=math.radians(drive.q_max_deg),
             rotor_inertia=rotors.get(name, NOMINAL_ROTOR_INERTIA) if per_joint else float(rotor_inertia),
             load_inertia=loads.get(name, 0.0),
         )
-        for name, ratio, tau, q_min, q_max in _CONVENTIONS_TABLE
+        for name, drive in joint_drives().items()
     }

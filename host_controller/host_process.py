@@ -26,9 +26,15 @@ LOG_INFO = 2
 
 
 def make_controller(name: str, gait: dict) -> Controller:
+    """The host control law named in the scenario (``[host] controller``), for its ``[gait]``."""
     if name == "hold":
         return HoldController()
-    raise ValueError(f"unknown controller {name!r} (known: hold)")
+    if name == "impedance":
+        from host_controller.gait_parameters import GaitParameters
+        from host_controller.impedance_walk import ImpedanceWalkController
+
+        return ImpedanceWalkController(GaitParameters(**gait))
+    raise ValueError(f"unknown controller {name!r} (known: hold, impedance)")
 
 
 def publish(host: Host, telemetry: TelemetrySender) -> None:

@@ -55,7 +55,9 @@ class ImpedanceWalkController:
         }
         lengths = {"roll": gait.foot.width_y, "pitch": gait.foot.length_x}  # eq. 4: T_x by l_y, T_y by l_x
         self.ankles = {
-            (foot, axis): AnkleImpedanceController(self.gains[axis], lengths[axis]) for foot in _FEET for axis in lengths
+            (foot, axis): AnkleImpedanceController(self.gains[axis], lengths[axis])
+            for foot in _FEET
+            for axis in lengths
         }
         self._t0_ns = 0
         self._blend: list[Quintic] = []
@@ -111,4 +113,5 @@ class ImpedanceWalkController:
 
     @staticmethod
     def gain_table(gains: dict[str, CascadeGains]) -> dict[str, dict[str, float]]:
-        return {axis: {k: float(getattr(g, k)) for k in ("k1", "k2", "k4", "k5", "k6", "k7")} for axis, g in gains.items()}
+        names = ("k1", "k2", "k4", "k5", "k6", "k7")
+        return {axis: {k: float(getattr(g, k)) for k in names} for axis, g in gains.items()}

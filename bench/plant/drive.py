@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dbc import joint_drives
+
 RPM = 2.0 * np.pi / 60.0
 
 
@@ -58,22 +60,19 @@ class DriveData:
         return (RE40.rotor_inertia + WAVE_GENERATOR_INERTIA[self.gear_size]) * self.ratio**2
 
 
-def _drive(ratio: int, tau_max: float, size: int) -> DriveData:
-    return DriveData(ratio, tau_max, size, coulomb=0.03 * tau_max, viscous=0.5 if size >= 20 else 0.2)
+def _drive(joint: str, size: int) -> DriveData:
+    """The drive of ``joint``: gear and peak torque from the joint table (dbc/joints.toml), Harmonic Drive size
+    here; gear friction Coulomb 3 % of tau_max, viscous by gear size."""
+    spec = joint_drives()[joint]
+    return DriveData(spec.gear, spec.tau_max, size, coulomb=0.03 * spec.tau_max, viscous=0.5 if size >= 20 else 0.2)
 
 
-_LEG = {
-    "hip_yaw": _drive(100, 40.0, 20),
-    "hip_roll": _drive(160, 100.0, 25),
-    "hip_pitch": _drive(100, 120.0, 25),
-    "knee": _drive(100, 120.0, 25),
-    "ankle_pitch": _drive(100, 80.0, 20),
-    "ankle_roll": _drive(100, 60.0, 20),
-}
+# Harmonic Drive HFUC sizes per joint (torque capacity of the size ≥ tau_max)
+_GEAR_SIZE = {"hip_yaw": 20, "hip_roll": 25, "hip_pitch": 25, "knee": 25, "ankle_pitch": 20, "ankle_roll": 20}
 DRIVES: dict[str, DriveData] = {
-    **{f"{j}_{s}": d for s in "lr" for j, d in _LEG.items()},
-    "pelvis_yaw": _drive(100, 30.0, 17),
-    **{f"shoulder_{a}_{s}": _drive(100, 20.0, 14) for s in "lr" for a in ("pitch", "roll")},
+    **{f"{j}_{s}": _drive(f"{j}_{s}", size) for s in "lr" for j, size in _GEAR_SIZE.items()},
+    "pelvis_yaw": _drive("pelvis_yaw", 17),
+    **{f"shoulder_{a}_{s}": _drive(f"shoulder_{a}_{s}", 14) for s in "lr" for a in ("pitch", "roll")},
 }
 
 

@@ -29,8 +29,8 @@
   and the two ankle axes intersect; the ankle sits over the sole centre. Torso = thorax + abdomen + head.
 
   DRIVES (eq. 1-3; tables in bench/plant/drive.py, which enforces what MJCF cannot express)
-  Actuator input (ctrl) is the MOTOR torque [N m]; gear = N (Harmonic Drive ratio of docs/conventions.md), so
-  the joint torque is N * ctrl. ctrlrange = +-tau_max / N (peak joint torque of conventions.md). The speed-
+  Actuator input (ctrl) is the MOTOR torque [N m]; gear = N (Harmonic Drive ratio of dbc/joints.toml), so
+  the joint torque is N * ctrl. ctrlrange = +-tau_max / N (peak joint torque of dbc/joints.toml). The speed-
   torque line, the 12000 rpm rotor limit (eq. 2) and the thermal derating (eq. 3) are applied in drive.py.
   Motor: maxon RE 40, 150 W, 48 V winding (order no. 148877; 12000 rpm limit as eq. 2), rotor 134 g cm^2.
   armature = (J_rotor + J_wave_generator) N^2 with the HFUC wave generator inertias
@@ -181,7 +181,7 @@
               <inertial pos="0 0 -0.1917324" mass="1.86" diaginertia="0.0332615 0.0332615 0.002325"/>
               <geom type="capsule" fromto="0 0 -0.03 0 0 -0.41" size="0.05"/>
               <body name="ankle_link_l" pos="0 0 -0.4428">
-                <joint name="ankle_pitch_l" class="drive20" axis="0 1 0" range="-45 45" frictionloss="2.4"/>
+                <joint name="ankle_pitch_l" class="drive20" axis="0 1 0" range="-60 45" frictionloss="2.4"/>
                 <geom class="link" type="box" size="0.02 0.02 0.02" mass="0.08"/>
                 <body name="foot_l">
                   <joint name="ankle_roll_l" class="drive20" axis="1 0 0" range="-30 30" frictionloss="1.8"/>
@@ -217,7 +217,7 @@
               <inertial pos="0 0 -0.1917324" mass="1.86" diaginertia="0.0332615 0.0332615 0.002325"/>
               <geom type="capsule" fromto="0 0 -0.03 0 0 -0.41" size="0.05"/>
               <body name="ankle_link_r" pos="0 0 -0.4428">
-                <joint name="ankle_pitch_r" class="drive20" axis="0 1 0" range="-45 45" frictionloss="2.4"/>
+                <joint name="ankle_pitch_r" class="drive20" axis="0 1 0" range="-60 45" frictionloss="2.4"/>
                 <geom class="link" type="box" size="0.02 0.02 0.02" mass="0.08"/>
                 <body name="foot_r">
                   <joint name="ankle_roll_r" class="drive20" axis="1 0 0" range="-30 30" frictionloss="1.8"/>

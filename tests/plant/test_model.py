@@ -1,4 +1,4 @@
-"""johnnie.xml against docs/conventions.md, the anthropometric table and the drive table."""
+"""johnnie.xml against the joint table (dbc/joints.toml), the anthropometric table and the drive table."""
 
 from __future__ import annotations
 
@@ -9,22 +9,11 @@ import pytest
 from bench.plant.anthropometry import HEIGHT_M, MASS_KG, segments
 from bench.plant.drive import DRIVES
 from bench.plant.plant import MODEL_PATH, STEP_NS
+from dbc import joint_drives
 from firmware_emulator.wiring import JOINT_NAMES
 
-# docs/conventions.md, joint table: q_min, q_max [deg]
-LIMITS_DEG = {
-    "hip_yaw": (-45, 45),
-    "hip_roll": (-30, 30),
-    "hip_pitch": (-100, 30),
-    "knee": (-2, 130),
-    "ankle_pitch": (-45, 45),
-    "ankle_roll": (-30, 30),
-    "pelvis_yaw": (-45, 45),
-    "shoulder_pitch_l": (-90, 90),
-    "shoulder_roll_l": (-10, 90),
-    "shoulder_pitch_r": (-90, 90),
-    "shoulder_roll_r": (-90, 10),
-}
+# the joint table of dbc/joints.toml: q_min, q_max [deg]
+LIMITS_DEG = {name: (d.q_min_deg, d.q_max_deg) for name, d in joint_drives().items()}
 AXES = {"yaw": (0, 0, 1), "roll": (1, 0, 0), "pitch": (0, 1, 0), "knee": (0, 1, 0)}
 
 
