@@ -26,40 +26,16 @@ from multiprocessing import resource_tracker, shared_memory
 
 import numpy as np
 
-JOINT_NAMES: tuple[str, ...] = (
-    "hip_yaw_l",
-    "hip_roll_l",
-    "hip_pitch_l",
-    "knee_l",
-    "ankle_pitch_l",
-    "ankle_roll_l",
-    "hip_yaw_r",
-    "hip_roll_r",
-    "hip_pitch_r",
-    "knee_r",
-    "ankle_pitch_r",
-    "ankle_roll_r",
-    "pelvis_yaw",
-    "shoulder_pitch_l",
-    "shoulder_roll_l",
-    "shoulder_pitch_r",
-    "shoulder_roll_r",
-)
-"""The 17 joints in the paper's order (docs/conventions.md)."""
+from canbus.matrix import CommunicationMatrix
 
-BOARD_JOINTS: dict[str, tuple[str, ...]] = {
-    "hip_l": ("hip_yaw_l", "hip_roll_l", "hip_pitch_l"),
-    "shank_l": ("knee_l", "ankle_pitch_l", "ankle_roll_l"),
-    "hip_r": ("hip_yaw_r", "hip_roll_r", "hip_pitch_r"),
-    "shank_r": ("knee_r", "ankle_pitch_r", "ankle_roll_r"),
-    "trunk": ("pelvis_yaw",),
-    "arm_l": ("shoulder_pitch_l", "shoulder_roll_l"),
-    "arm_r": ("shoulder_pitch_r", "shoulder_roll_r"),
-    "imu": (),
-}
-"""Board -> the joints it drives, in encoder-timer order (docs/conventions.md)."""
+_MATRIX = CommunicationMatrix.load()
+JOINT_NAMES: tuple[str, ...] = tuple(_MATRIX.joints)
+"""The 17 joints in the paper's order (dbc/joints.toml)."""
 
-BOARD_FOOT: dict[str, str] = {"shank_l": "l", "shank_r": "r"}
+BOARD_JOINTS: dict[str, tuple[str, ...]] = {name: board.joints for name, board in _MATRIX.boards.items()}
+"""Board -> the joints it drives, in encoder-timer order (the communication matrix, dbc/README.md)."""
+
+BOARD_FOOT: dict[str, str] = {name: name[-1] for name, board in _MATRIX.boards.items() if board.kind == "ankle"}
 """Ankle boards -> the side of the foot F/T sensor they read."""
 
 IMU_BOARD = "imu"

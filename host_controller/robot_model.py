@@ -13,16 +13,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-#: The 17 joints in the paper's order (docs/conventions.md).
-_LEG = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
-JOINT_NAMES: tuple[str, ...] = (
-    *(f"{j}_{s}" for s in ("l", "r") for j in _LEG),
-    "pelvis_yaw",
-    "shoulder_pitch_l",
-    "shoulder_roll_l",
-    "shoulder_pitch_r",
-    "shoulder_roll_r",
-)
+from dbc import joint_drives
+
+#: The 17 joints in the paper's order (dbc/joints.toml).
+JOINT_NAMES: tuple[str, ...] = tuple(joint_drives())
 #: Leg joints (unknowns of the inverse kinematics) and the directly commanded ones (pelvis joint q_p, arms q_a).
 LEG_JOINTS = JOINT_NAMES[:12]
 DIRECT_JOINTS = JOINT_NAMES[12:]
