@@ -8,6 +8,7 @@ so it can finish the log). A child that dies makes the bench stop the rest and s
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
@@ -16,6 +17,14 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGKILL when the bench dies (Linux prctl PR_SET_PDEATHSIG), so that a bench
+    killed with SIGKILL leaves no orphans — and a log cut off at its last flush, which ``recover`` salvages."""
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -36,6 +45,7 @@ class Child:
             stderr=self._stderr,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=_die_with_parent,
             env=env,
             text=self.stdout_pipe,
             bufsize=1 if self.stdout_pipe else -1,
