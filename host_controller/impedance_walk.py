@@ -19,9 +19,10 @@ from host_controller.ankle_impedance import AnkleImpedanceController
 from host_controller.gait_parameters import GaitParameters
 from host_controller.host import JointSetpoints
 from host_controller.impedance_gains import CascadeGains, PendulumModel, design_cascade_gains
-from host_controller.inverse_kinematics import InverseKinematics
+from host_controller.inverse_dynamics import InverseDynamics
+from host_controller.inverse_kinematics import IkSolution, InverseKinematics
 from host_controller.quintic import BoundaryState, Quintic
-from host_controller.reference_trajectory import ReferenceGenerator, SupportPhase
+from host_controller.reference_trajectory import ReferenceGenerator, ReferenceState, SupportPhase
 from host_controller.robot_model import JOINT_NAMES
 from host_controller.robot_state import RobotState
 
@@ -39,14 +40,25 @@ class ImpedanceWalkController:
     walks = True
 
     def __init__(
-        self, gait: GaitParameters, settle_s: float = 1.0, impedance: bool = True, cycle_s: float = 0.002
+        self,
+        gait: GaitParameters,
+        settle_s: float = 1.0,
+        impedance: bool = True,
+        cycle_s: float = 0.002,
+        feed_forward: bool = True,
     ) -> None:
         self.gait = gait
         self.settle_s = settle_s
         self.impedance = impedance
+        self.feed_forward = feed_forward
         self.cycle_s = cycle_s
         self.ik = InverseKinematics()
-        self.stand_q = self.ik.stand(gait).q.copy()
+        stand = self.ik.stand(gait)
+        self.stand_q = stand.q.copy()
+        self.dynamics = InverseDynamics()
+        nv = self.dynamics.model.nv
+        self.stand_tau = self.dynamics.torques(stand.qpos, np.zeros(nv), np.zeros(nv), True, True)
+        self._last_qvel: np.ndarray | None = None
         self.reference = ReferenceGenerator(gait)
         mass = self.ik.robot.mass
         self.gains = {
@@ -83,13 +95,25 @@ class ImpedanceWalkController:
             samples = [blend.evaluate(t) for blend in self._blend]
             q = np.array([s[0] for s in samples])
             qd = np.array([s[1] for s in samples])
-            return JointSetpoints(q, qd, np.zeros_like(q), self.mode)
+            ramp = Quintic(0.0, self.settle_s, BoundaryState(0.0), BoundaryState(1.0)).evaluate(t)[0]
+            tau = ramp * self.stand_tau if self.feed_forward else np.zeros_like(q)
+            return JointSetpoints(q, qd, tau, self.mode)
         ref = self.reference.sample(min(t - self.settle_s, self.reference.end_time))
         solution = self.ik.solve_reference(ref, dt=self.cycle_s)
         q, qd = solution.q.copy(), solution.qd.copy()
+        tau = self._feed_forward(solution, ref) if self.feed_forward else np.zeros_like(q)
         if self.impedance:
             self._adapt(q, ref.support, state)
-        return JointSetpoints(q, qd, np.zeros_like(q), self.mode)
+        return JointSetpoints(q, qd, tau, self.mode)
+
+    def _feed_forward(self, solution: IkSolution, ref: ReferenceState) -> np.ndarray:
+        """Inverse dynamics of the IK motion (q̈ by differencing q̇ over the host cycle) with the planned support."""
+        qvel = solution.qvel
+        qacc = np.zeros_like(qvel) if self._last_qvel is None else (qvel - self._last_qvel) / self.cycle_s
+        self._last_qvel = qvel
+        left = ref.support in (SupportPhase.LEFT, SupportPhase.DOUBLE)
+        right = ref.support in (SupportPhase.RIGHT, SupportPhase.DOUBLE)
+        return self.dynamics.torques(solution.qpos, qvel, qacc, left, right)
 
     def _adapt(self, q: np.ndarray, support: SupportPhase, state: RobotState) -> None:
         """Fig. 10 on every loaded support foot: ankle roll from the lateral, ankle pitch from the sagittal loop."""

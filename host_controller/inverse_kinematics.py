@@ -81,7 +81,8 @@ class TaskTarget:
 class IkSolution:
     """q, qd: the 17 joint positions [rad] and velocities [rad/s] in the paper's order (JOINT_NAMES);
     base_qpos: pelvis position (3) and quaternion (4, w first) in world; residual: largest task error
-    left [m or rad]; iterations: Newton steps taken; clamped: joints the last step held at an eq. 1 limit."""
+    left [m or rad]; iterations: Newton steps taken; clamped: joints the last step held at an eq. 1 limit;
+    qpos, qvel: the host model's full configuration and velocity (for inverse dynamics)."""
 
     q: np.ndarray
     qd: np.ndarray
@@ -89,6 +90,8 @@ class IkSolution:
     residual: float
     iterations: int
     clamped: tuple[str, ...]
+    qpos: np.ndarray | None = None
+    qvel: np.ndarray | None = None
 
     def positions_by_name(self) -> dict[str, float]:
         return dict(zip(JOINT_NAMES, self.q.tolist(), strict=True))
@@ -208,7 +211,7 @@ class InverseKinematics:
         q = qpos[r.qpos_adr].copy()
         qd = qdot[r.dof_adr].copy()
         base = qpos[r.base_qpos_adr : r.base_qpos_adr + 7].copy()
-        return IkSolution(q, qd, base, residual, iterations, clamped)
+        return IkSolution(q, qd, base, residual, iterations, clamped, qpos.copy(), qdot.copy())
 
     def task_values(self, qpos: np.ndarray) -> TaskTarget:
         """Forward kinematics: the task variables of a full qpos (torso and sole yaw from the rotation
