@@ -13,6 +13,8 @@ import select
 import signal
 import socket
 import sys
+import threading
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,10 +41,45 @@ class LoggerConfig:
     metadata: dict[str, str] = field(default_factory=dict)
 
 
+class TelemetryReceiver:
+    """Receives telemetry datagrams on a thread of its own, at once, whatever the main loop is doing.
+
+    A Unix datagram socket queues only ``net.unix.max_dgram_qlen`` datagrams (10 by default); senders in lockstep
+    block when it is full. Reading them only between ticks deadlocked the bench (boards blocked on telemetry
+    could not ack the tick the logger waited for), so a thread drains the socket continuously into a queue.
+    """
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self._queue: deque[bytes] = deque()
+        self._thread = threading.Thread(target=self._receive, name="telemetry", daemon=True)
+        self._thread.start()
+
+    def _receive(self) -> None:
+        while True:
+            datagram = self.sock.recv(65536)
+            if not datagram:  # the wake-up of close()
+                return
+            self._queue.append(datagram)
+
+    def pop_all(self) -> list[bytes]:
+        out = []
+        while self._queue:
+            out.append(self._queue.popleft())
+        return out
+
+    def close(self) -> None:
+        """Stop the thread after everything sent so far is queued (an empty datagram ends it), then close."""
+        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as wake:
+            wake.sendto(b"", self.sock.getsockname())
+        self._thread.join(10)
+        self.sock.close()
+
+
 class FrameLogger:
     """Writes deliveries (raw + decoded) and telemetry into a :class:`BenchLog`."""
 
-    def __init__(self, log: BenchLog, matrix: CommunicationMatrix, telemetry: socket.socket) -> None:
+    def __init__(self, log: BenchLog, matrix: CommunicationMatrix, telemetry: TelemetryReceiver) -> None:
         self.log = log
         self.codecs = {name: BusCodec(bus) for name, bus in matrix.buses.items()}
         self.senders = {
@@ -63,11 +100,7 @@ class FrameLogger:
                 self.log.decoded(frame.bus, codec.message(decoded.name), decoded.signals, delivery)
 
     def drain_telemetry(self) -> None:
-        while True:
-            try:
-                datagram = self.telemetry.recv(65536, socket.MSG_DONTWAIT)
-            except BlockingIOError:
-                return
+        for datagram in self.telemetry.pop_all():
             try:
                 topic, log_time, payload = parse_datagram(datagram)
             except ValueError:
@@ -95,7 +128,7 @@ def run_logger(config: LoggerConfig) -> int:
     matrix = CommunicationMatrix.load()
     spec = TransportSpec.parse(config.transport)
     ports = [BusPort(b.name, b.index, open_bus(spec, b.index, node="logger"), b.bitrate) for b in matrix.buses.values()]
-    telemetry = _bind_telemetry(config.telemetry_socket)
+    telemetry = TelemetryReceiver(_bind_telemetry(config.telemetry_socket))
     log = BenchLog(config.out)
     log.metadata("bench", config.metadata)
     for path in config.attachments:
@@ -109,11 +142,12 @@ def run_logger(config: LoggerConfig) -> int:
             _realtime(ports, frames, stop)
         frames.drain_telemetry()
     finally:
+        telemetry.close()
+        frames.drain_telemetry()
         for codec_name, codec in frames.codecs.items():
             log.metadata(f"codec_{codec_name}", {"unknown_id": codec.stats.unknown_id, "invalid": codec.stats.invalid})
         log.metadata("frames_logged", {bus: str(n) for bus, n in sorted(log.counts.frames.items())})
         log.finish()
-        telemetry.close()
         for port in ports:
             port.bus.shutdown()
     return 0
@@ -132,13 +166,10 @@ def _lockstep(clock_socket: str, matrix: CommunicationMatrix, ports: list[BusPor
 
 def _realtime(ports: list[BusPort], frames: FrameLogger, stop: list[bool]) -> None:
     by_fd = {port.bus.fileno(): port for port in ports}
-    telemetry_fd = frames.telemetry.fileno()
     while not stop[0]:
-        ready, _, _ = select.select([*by_fd, telemetry_fd], [], [], 0.1)
+        ready, _, _ = select.select(list(by_fd), [], [], 0.05)
+        frames.drain_telemetry()
         for fd in ready:
-            if fd == telemetry_fd:
-                frames.drain_telemetry()
-                continue
             port = by_fd[fd]
             frame = receive(port.bus, port.name, 0.0)
             if frame is not None:

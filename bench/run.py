@@ -9,8 +9,10 @@ ends every follower —, the logger last, so that the log is always finished.
 from __future__ import annotations
 
 import json
+import select
 import signal
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -200,7 +202,9 @@ class BenchRun:
     # --- running -------------------------------------------------------------------------------------------------
     def execute(self) -> RunOutcome:
         started = time.monotonic()
-        previous = {sig: signal.signal(sig, self._request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+        in_main_thread = threading.current_thread() is threading.main_thread()  # signals go to the main thread
+        signals = (signal.SIGINT, signal.SIGTERM) if in_main_thread else ()
+        previous = {sig: signal.signal(sig, self._request_stop) for sig in signals}
         outcome = RunOutcome(None)
         try:
             self._start_all()
@@ -247,21 +251,24 @@ class BenchRun:
             time.sleep(0.02)
 
     def _watch(self, outcome: RunOutcome) -> None:
+        """Follow the plant's progress lines until it ends; stop early when any child dies or a stop is asked."""
         plant = next(c for c in self.group.children if c.name == "plant")
         assert plant.popen is not None and plant.popen.stdout is not None
-        for line in plant.popen.stdout:
-            if self._stop_requested:
-                return
-            self._progress(line)
+        stream = plant.popen.stdout
+        while not self._stop_requested:
             dead = self.group.dead()
             if dead:
                 outcome.died = [f"{c.name}: {c.why()}" for c in dead]
                 return
-        plant.popen.wait()
-        dead = self.group.dead()
-        if dead:
-            outcome.died = [f"{c.name}: {c.why()}" for c in dead]
+            ready, _, _ = select.select([stream], [], [], 0.2)
+            if ready:
+                line = stream.readline()
+                if not line:  # the plant ended
+                    break
+                self._progress(line)
+        if self._stop_requested:
             return
+        plant.popen.wait()
         self.group.wait(30.0)
         outcome.died = [f"{c.name}: {c.why()}" for c in self.group.dead()]
 

@@ -1,0 +1,178 @@
+"""The whole bench as processes: a short run passes and logs everything, runs are reproducible, and every way of
+ending a run (finish, SIGTERM, a dead child, a killed bench) leaves a readable log."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import jsonschema
+import pytest
+
+from bench import scenario
+from bench.log_reader import BenchLogReader, LogReadError
+from bench.recover import recover
+from bench.run import BenchRun, RunOptions
+
+SHORT_S = 0.4  # simulated seconds: boot (50 ms), enable (~120 ms), then standing
+
+
+def _options(tmp_path, udp_spec, name="stand", duration=SHORT_S, out="run.mcap", **kwargs) -> RunOptions:
+    return RunOptions(scenario.load(name), udp_spec, tmp_path / out, duration_s=duration, progress=False, **kwargs)
+
+
+def _frames(path) -> dict[str, list[tuple]]:
+    log = BenchLogReader(path)
+    out: dict[str, list[tuple]] = {}
+    for m in log.messages([t for t in log.topics if t.endswith("/frames")]):
+        out.setdefault(m.topic, []).append((m.log_time_ns, m.publish_time_ns, m.data["id"], tuple(m.data["data"])))
+    return out
+
+
+def test_a_short_stand_run_passes_and_its_log_is_complete_and_valid(tmp_path, udp_spec):
+    outcome = BenchRun(_options(tmp_path, udp_spec)).execute()
+    assert outcome.passed, (outcome.died, outcome.failures)
+    log = BenchLogReader(tmp_path / "run.mcap")
+    schemas = {c.topic: json.loads(log.summary.schemas[c.schema_id].data) for c in log.summary.channels.values()}
+    validated = 0
+    for message in log.messages():
+        jsonschema.validate(message.data, schemas[message.topic])
+        validated += 1
+    assert validated > 1000
+    assert {"johnnie.xml", "stand.toml", "can0.dbc", "can4.dbc"} <= set(log.attachments())
+    meta = log.metadata["bench"]
+    assert meta["scenario"] == "stand" and meta["clock"] == "lockstep" and meta["git_commit"]
+    counts = log.message_counts()
+    for bus in ("can0", "can1", "can2", "can3", "can4"):
+        assert counts[f"/can/{bus}/SYNC"] == round(SHORT_S / 0.002)  # one SYNC per 2 ms host cycle, every bus
+    assert counts["/ground_truth"] == round(SHORT_S / 0.002)
+    logged = log.metadata["frames_logged"]
+    assert {bus: int(n) for bus, n in logged.items()} == {
+        t.split("/")[2]: counts[t] for t in counts if t.endswith("/frames")
+    }
+    assert outcome.summary.host_cycles > 0 and outcome.summary.deadline_misses == 0
+
+
+def test_two_lockstep_runs_with_the_same_seed_log_identical_frames(tmp_path, udp_spec):
+    first = BenchRun(_options(tmp_path, udp_spec, duration=0.3, out="a.mcap")).execute()
+    second = BenchRun(_options(tmp_path, udp_spec, duration=0.3, out="b.mcap")).execute()
+    assert first.passed and second.passed
+    a, b = _frames(tmp_path / "a.mcap"), _frames(tmp_path / "b.mcap")
+    assert a.keys() == b.keys() and sum(len(v) for v in a.values()) > 1000
+    for topic in a:
+        assert a[topic] == b[topic], topic
+
+
+def _run_in_thread(bench: BenchRun) -> tuple[threading.Thread, dict]:
+    result: dict = {}
+
+    def target() -> None:
+        result["outcome"] = bench.execute()
+
+    thread = threading.Thread(target=target)
+    return thread, result
+
+
+def test_a_dead_board_stops_the_run_names_it_and_keeps_the_log(tmp_path, udp_spec):
+    simulating = threading.Event()
+    bench = BenchRun(
+        _options(tmp_path, udp_spec, duration=30.0), lambda sim_s, wall_s: sim_s > 0.2 and simulating.set()
+    )
+    thread, result = _run_in_thread(bench)
+    thread.start()
+    try:
+        assert simulating.wait(120), "the bench did not get going"
+        victim = next(c for c in bench.group.children if c.name == "shank_l")
+        os.kill(victim.popen.pid, signal.SIGKILL)
+        thread.join(60)
+        assert not thread.is_alive()
+    finally:
+        bench.group.stop()
+    outcome = result["outcome"]
+    assert not outcome.passed
+    assert any(line.startswith("shank_l: killed by SIGKILL") for line in outcome.died), outcome.died
+    assert not bench.group.running()
+    assert BenchLogReader(tmp_path / "run.mcap").message_counts()["/ground_truth"] > 0
+
+
+def _wait_for_log(path, growth=150_000, timeout_s=120.0) -> None:
+    """Until the logger has flushed simulation data beyond the attachments it writes first (chunks are flushed
+    every second of wall time)."""
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        assert time.monotonic() < deadline, "the bench did not start"
+        time.sleep(0.2)
+    time.sleep(0.5)
+    start = path.stat().st_size
+    while path.stat().st_size < start + growth:
+        assert time.monotonic() < deadline, "the bench did not get going"
+        time.sleep(0.2)
+
+
+def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):
+    out = tmp_path / "term.mcap"
+    argv = [
+        sys.executable,
+        "-m",
+        "bench",
+        "run",
+        "stand",
+        "--transport",
+        udp_spec,
+        "--duration",
+        "30",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    bench = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_log(out)
+        bench.send_signal(signal.SIGTERM)
+        stdout, stderr = bench.communicate(timeout=60)
+    finally:
+        if bench.poll() is None:
+            bench.kill()
+            bench.wait(10)
+    assert bench.returncode == 1  # interrupted is not a pass
+    assert "interrupted" in stdout and "Traceback" not in stderr
+    assert BenchLogReader(out).message_counts()["/ground_truth"] > 0
+
+
+def test_a_bench_killed_with_sigkill_leaves_a_log_that_recover_salvages(tmp_path, udp_spec):
+    out = tmp_path / "killed.mcap"
+    argv = [
+        sys.executable,
+        "-m",
+        "bench",
+        "run",
+        "stand",
+        "--transport",
+        udp_spec,
+        "--duration",
+        "30",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    bench = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for_log(out)
+        bench.kill()  # the children die with it (PR_SET_PDEATHSIG); the logger cannot finish the file
+        bench.wait(10)
+        time.sleep(1.0)
+    finally:
+        if bench.poll() is None:
+            bench.kill()
+    with pytest.raises(LogReadError, match="recover"):
+        BenchLogReader(out)
+    fixed = tmp_path / "fixed.mcap"
+    result = recover(out, fixed)
+    assert not result.complete and result.messages > 0
+    log = BenchLogReader(fixed)
+    assert log.message_counts()["/ground_truth"] > 0 and "johnnie.xml" in log.attachments()
