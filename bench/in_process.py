@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from bench.plant.crane import StartCrane
-from bench.plant.plant import PDHold, Plant, PlantConfig
+from bench.plant.plant import Plant, PlantConfig
 from canbus.bus_timing import BusTimingModel, Delivery
 from canbus.matrix import CommunicationMatrix
 from firmware_emulator.board import Board, BoardConfig
@@ -36,15 +36,16 @@ class InProcessBench:
     def __init__(
         self,
         host: Host,
-        plant: Plant | None = None,
+        plant_config: PlantConfig | None = None,
         matrix: CommunicationMatrix | None = None,
         board_config: BoardConfig | None = None,
         knee: float = 0.4,
     ) -> None:
+        """The plant starts as the plant process starts it: standing with ``knee`` bent, on the start crane."""
         self.matrix = matrix or host.matrix
         self.host = host
-        self.plant = plant or Plant(PlantConfig())
-        self.crane = StartCrane(self.plant.reset_standing(knee) if plant is None else PDHold(plant.joint_positions()))
+        self.plant = Plant(plant_config or PlantConfig())
+        self.crane = StartCrane(self.plant.reset_standing(knee))
         self.boards = {name: Board(self.matrix, name, board_config, self.plant.t_ns) for name in self.matrix.boards}
         self.models = {name: BusTimingModel(bus.bitrate) for name, bus in self.matrix.buses.items()}
         self.observers: list[Callable[[InProcessBench, list[Delivery]], None]] = []
