@@ -147,6 +147,17 @@ def _print_timing(report) -> None:
     )
 
 
+def _board(args: argparse.Namespace) -> int:
+    from firmware_emulator import board_process
+
+    boards = CommunicationMatrix.load().boards
+    names = [a for i, a in enumerate(args.rest) if not a.startswith("-") and (i == 0 or args.rest[i - 1] == "--board")]
+    for name in names:
+        if name not in boards:
+            raise UsageError(f"unknown board {name!r}; the boards are {', '.join(boards)}")
+    return board_process.main(args.rest)
+
+
 def _recover(args: argparse.Namespace) -> int:
     from bench.recover import recover
 
@@ -225,6 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     tim.add_argument("--json", action="store_true", help="machine-readable output")
     tim.set_defaults(handler=_timing)
 
+    brd = sub.add_parser(
+        "board",
+        help="run emulated boards alone on a bus (beside real hardware): johnnie-bench board NAME --bus SPEC",
+        add_help=False,
+    )
+    brd.add_argument("rest", nargs=argparse.REMAINDER, help="NAME... --bus SPEC (see johnnie-bench board --help)")
+    brd.set_defaults(handler=_board)
+
     rec = sub.add_parser("recover", help="salvage the MCAP log of a bench that was killed")
     rec.add_argument("log", type=Path, help="the broken log")
     rec.add_argument("-o", "--out", type=Path, required=True, help="the repaired log to write")
@@ -267,7 +286,12 @@ def _input_errors() -> tuple[type[BaseException], ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and args.command != "board":
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if args.command == "board":  # its options belong to the board process's own parser
+        args.rest = extra + args.rest
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)

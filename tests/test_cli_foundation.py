@@ -70,3 +70,10 @@ def test_analyze_reports_response_times_and_fails_when_a_deadline_can_be_missed(
     assert "worst-case response times (revised analysis" in out and "IMU_RATES" in out
     assert main(["analyze", "--jitter-us", "1500"]) == 1
     assert "can miss its deadline" in capsys.readouterr().err
+
+
+def test_board_command_runs_a_board_alone_and_rejects_unknown_boards(udp_spec, capsys):
+    assert main(["board", "no_such_board", "--bus", udp_spec]) == 2
+    assert "unknown board 'no_such_board'" in capsys.readouterr().err
+    assert main(["board", "arm_l", "--bus", udp_spec, "--duration", "0.3"]) == 0
+    assert "arm_l: READY" in capsys.readouterr().err
