@@ -143,3 +143,17 @@ def test_frame_message_conversion_keeps_integer_nanoseconds():
     msg = frame.to_message()
     back = Frame.from_message("can0", msg, frame.timestamp_ns)
     assert back == frame
+
+
+def test_missing_vcan_interface_message_on_any_kernel(monkeypatch):
+    """The message for an absent vcan interface, checked here too (the VM lane checks it with real SocketCAN)."""
+    import canbus.transport as transport
+
+    monkeypatch.setattr(transport, "socketcan_available", lambda: True)
+    monkeypatch.setattr(transport, "network_interface_exists", lambda name: False)
+    with pytest.raises(TransportError) as info:
+        open_bus("socketcan:vcan*", 3)
+    text = str(info.value)
+    assert "CAN interface vcan3 does not exist" in text
+    for command in ("sudo modprobe vcan", "sudo ip link add dev vcan3 type vcan", "sudo ip link set up vcan3"):
+        assert command in text
