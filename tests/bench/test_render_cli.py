@@ -1,0 +1,43 @@
+"""``johnnie-bench render``: a log's ground truth becomes a video, with the model attached to the log."""
+
+from __future__ import annotations
+
+import json
+
+import imageio.v3 as iio
+
+from bench.cli import main
+from bench.mcap_log import BenchLog
+from bench.plant.plant import MODEL_PATH, Plant
+from bench.plant.telemetry import ground_truth_record
+from bench.telemetry_schemas import schema_for
+
+
+def _log_with_ground_truth(path, seconds=0.3):
+    plant = Plant()
+    hold = plant.reset_standing()
+    log = BenchLog(path)
+    log.attach("johnnie.xml", MODEL_PATH.read_bytes(), "application/xml")
+    for _ in range(round(seconds / 0.0004)):
+        plant.set_commands(hold.torque(plant.joint_positions(), plant.joint_velocities()))
+        plant.advance_tick()
+        if plant.tick % 5 == 0:
+            record = ground_truth_record(plant)
+            log.telemetry("/ground_truth", plant.t_ns, json.dumps(record).encode(), schema_for("/ground_truth"))
+    log.finish()
+
+
+def test_render_writes_a_gif_with_one_frame_per_video_period(tmp_path, capsys):
+    log, video = tmp_path / "run.mcap", tmp_path / "walk.gif"
+    _log_with_ground_truth(log)
+    assert main(["render", str(log), "-o", str(video), "--fps", "20", "--width", "160", "--height", "120"]) == 0
+    frames = iio.imread(video, index=None)
+    assert frames.shape[0] == 6 and frames.shape[1:3] == (120, 160)  # 0.3 s at 20 fps
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_render_rejects_an_unknown_video_format(tmp_path, capsys):
+    log = tmp_path / "run.mcap"
+    _log_with_ground_truth(log, seconds=0.01)
+    assert main(["render", str(log), "-o", str(tmp_path / "x.avi")]) == 2
+    assert ".mp4 or .gif" in capsys.readouterr().err
