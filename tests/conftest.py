@@ -1,9 +1,11 @@
-"""Shared fixtures: a private UDP port per test so that parallel runs never hear each other."""
+"""Shared fixtures: a private UDP port per test so that parallel runs never hear each other; offscreen GL."""
 
 from __future__ import annotations
 
 import os
 import socket
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a display; must precede `import mujoco`
 
 import pytest
 
