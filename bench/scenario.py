@@ -59,6 +59,12 @@ SCHEMA = {
                 "turn_per_step": _number(-0.6, 0.6, "heading change per step [rad]"),
                 "ground_heights": {"type": "array", "items": _number(-0.2, 0.2, "ground height per step [m]")},
                 "z_cog": _number(0.5, 1.1, "COG height [m]"),
+                "zmp_margin": _number(0.0, 0.1, "frontal ZMP travel kept inside the foot edges [m]"),
+                "start_time": _number(0.2, 10.0, "double-support shift from standing [s]"),
+                "stop_time": _number(0.2, 10.0, "double-support shift back to standing [s]"),
+                "first_swing": {"enum": ["left", "right"]},
+                "arm_swing": _number(-1.0, 1.0, "shoulder-pitch amplitude [rad]"),
+                "pelvis_yaw_amplitude": _number(-0.5, 0.5, "pelvis joint amplitude [rad]"),
             },
         },
         "plant": {
@@ -68,6 +74,22 @@ SCHEMA = {
                 "ideal_sensors": {"type": "boolean", "description": "no noise, no gyro bias"},
                 "gear_friction": {"type": "boolean", "description": "the model's gear friction on (default true)"},
                 "knee": _number(0.0, 1.2, "knee angle of the standing start [rad]"),
+                "terrain": {
+                    "type": "array",
+                    "description": "boxes on the floor (bench.plant.terrain.TerrainBox)",
+                    "items": {
+                        "type": "object",
+                        "additionalProperties": False,
+                        "required": ["x_min", "x_max", "height"],
+                        "properties": {
+                            "x_min": _number(-100, 100, "box start along x [m]"),
+                            "x_max": _number(-100, 100, "box end along x [m]"),
+                            "y_min": _number(-100, 100, "box start along y [m]"),
+                            "y_max": _number(-100, 100, "box end along y [m]"),
+                            "height": _number(0.001, 0.5, "box top above the floor [m]"),
+                        },
+                    },
+                },
             },
         },
         "push": {
@@ -92,6 +114,7 @@ SCHEMA = {
                 "max_lateral_drift": _number(0, 100, "largest |y| of the base [m]"),
                 "speed_tolerance": _number(0, 1, "relative error of the steady mean speed"),
                 "min_base_height": _number(0, 2, "the robot fell if the base goes lower [m]"),
+                "min_turn": _number(-10, 10, "heading change of the pelvis at least [rad]"),
                 "max_deadline_misses": _integer(0, 10**9, "host cycles allowed to miss"),
             },
         },

@@ -83,6 +83,11 @@ class ImpedanceWalkController:
         ]
 
     @property
+    def gait_start_ns(self) -> int:
+        """When the gait (its start shift) begins, after the blend into the standing pose [ns]."""
+        return self._t0_ns + round(self.settle_s * 1e9)
+
+    @property
     def finished(self) -> bool:
         return False  # the host keeps standing after the gait; see `gait_done`
 

@@ -25,6 +25,7 @@ from bench.plant.sensors import (
     encoder_counts,
     reference_mark,
 )
+from bench.plant.terrain import TerrainBox, load_model
 from firmware_emulator.wiring import BOARD_FOOT, BOARD_JOINTS, IMU_BOARD, JOINT_NAMES, BoardCommands, BoardSensors
 
 MODEL_PATH = Path(__file__).with_name("johnnie.xml")
@@ -41,6 +42,7 @@ class PlantConfig:
     seed: int = 0
     sensors: SensorConfig = field(default_factory=SensorConfig)
     drive: DriveConfig = field(default_factory=DriveConfig)
+    terrain: tuple[TerrainBox, ...] = ()  # boxes on the floor (bench.plant.terrain), none: flat ground
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ class Plant:
 
     def __init__(self, config: PlantConfig | None = None) -> None:
         self.config = config or PlantConfig()
-        self.model = mujoco.MjModel.from_xml_path(str(self.config.model_path))
+        self.model = load_model(self.config.model_path, self.config.terrain)
         self.data = mujoco.MjData(self.model)
         m = self.model
         if round(m.opt.timestep * 1e9) != STEP_NS:
