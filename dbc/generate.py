@@ -140,99 +140,63 @@ def _counter(start: int, length: int, receivers: tuple[str, ...]) -> Signal:
     return Signal("counter", start, length, False, 1, 0, top, "", "alive counter, +1 per frame", receivers)
 
 
-def _joint_messages(joint: JointDrive, board: Board) -> list[Message]:
+def _motion_signals(
+    joint: JointDrive, receivers: tuple[str, ...], comments: tuple[str, str, str], sensor: bool
+) -> list[Signal]:
+    """position (one encoder count per LSB), velocity and torque of a joint: the same scaling in both directions.
+
+    ``sensor``: the feedback side, which carries the resolution of the sensor behind each signal."""
     pos_factor = 1 / counts_per_rad(joint)
     q_lo = math.radians(joint.q_min_deg) - LIMIT_MARGIN
     q_hi = math.radians(joint.q_max_deg) + LIMIT_MARGIN
     v_max = round(1.2 * speed_limit(joint), 2)
     t_max = round(1.25 * joint.tau_max, 1)
+    resolutions = (
+        (pos_factor, pos_factor / (HOST_CYCLE_MS / 1000), 2 * t_max / ADC_LEVELS)  # count, count/cycle, 10-bit ADC
+        if sensor
+        else (None, None, None)
+    )
+    rows = (
+        ("position", 0, 24, pos_factor, q_lo, q_hi, "rad"),
+        ("velocity", 24, 16, 0.0005, -v_max, v_max, "rad/s"),
+        ("torque", 40, 16, 0.005, -t_max, t_max, "N.m"),
+    )
+    return [
+        Signal(name, start, length, True, factor, lo, hi, unit, comment, receivers, resolution=resolution)
+        for (name, start, length, factor, lo, hi, unit), comment, resolution in zip(
+            rows, comments, resolutions, strict=True
+        )
+    ]
+
+
+def _joint_messages(joint: JointDrive, board: Board) -> list[Message]:
     to_board, to_host = (board.name,), ("host",)
-    velocity_res = pos_factor / (HOST_CYCLE_MS / 1000)  # one count per host cycle
-    torque_res = 2 * t_max / ADC_LEVELS  # motor current through the 10-bit A/D converter
     common = {"cycle_ms": board.period_ms, "start_delay_ms": board.offset_ms, "joint": joint.name}
-    setpoint = [
-        Signal(
-            "position",
-            0,
-            24,
-            True,
-            pos_factor,
-            q_lo,
-            q_hi,
-            "rad",
+    setpoint = _motion_signals(
+        joint,
+        to_board,
+        (
             f"joint position setpoint, 1 LSB = 1 motor encoder count = 2*pi/(2000*{joint.gear}) rad",
-            to_board,
-        ),
-        Signal("velocity", 24, 16, True, 0.0005, -v_max, v_max, "rad/s", "joint velocity feed-forward", to_board),
-        Signal(
-            "torque",
-            40,
-            16,
-            True,
-            0.005,
-            -t_max,
-            t_max,
-            "N.m",
+            "joint velocity feed-forward",
             "joint torque feed-forward (POSITION), joint torque (TORQUE), foot torque reference about the "
             "sole centre (ANKLE_TORQUE: T_x on ankle_roll, T_y on ankle_pitch)",
-            to_board,
         ),
-        Signal(
-            "mode",
-            56,
-            4,
-            False,
-            1,
-            0,
-            15,
-            "",
-            "control mode the host expects",
-            to_board,
-            choices=_enum(ControlMode),
-        ),
+        sensor=False,
+    )
+    setpoint += [
+        Signal("mode", 56, 4, False, 1, 0, 15, "", "control mode the host expects", to_board, _enum(ControlMode)),
         _counter(60, 4, to_board),
     ]
-    feedback = [
-        Signal(
-            "position",
-            0,
-            24,
-            True,
-            pos_factor,
-            q_lo,
-            q_hi,
-            "rad",
+    feedback = _motion_signals(
+        joint,
+        to_host,
+        (
             f"joint position from the motor encoder count (2000 counts/rev, gear {joint.gear})",
-            to_host,
-            resolution=pos_factor,
-        ),
-        Signal(
-            "velocity",
-            24,
-            16,
-            True,
-            0.0005,
-            -v_max,
-            v_max,
-            "rad/s",
             "joint velocity estimate",
-            to_host,
-            resolution=velocity_res,
-        ),
-        Signal(
-            "torque",
-            40,
-            16,
-            True,
-            0.005,
-            -t_max,
-            t_max,
-            "N.m",
             "joint torque estimate from the motor current",
-            to_host,
-            resolution=torque_res,
         ),
-    ]
+        sensor=True,
+    )
     feedback += [
         Signal(f"status_{flag.name.lower()}", 56 + i, 1, False, 1, 0, 1, "", f"JointStatus.{flag.name}", to_host)
         for i, flag in enumerate(JointStatus)

@@ -114,23 +114,15 @@ def _wait_for_log(path, growth=150_000, timeout_s=120.0) -> None:
         time.sleep(0.2)
 
 
+def _start_cli_run(out, udp_spec, **popen) -> subprocess.Popen:
+    """``johnnie-bench run stand`` for 30 s simulated (far longer than the tests let it run)."""
+    argv = ["run", "stand", "--transport", udp_spec, "--duration", "30", "--out", str(out), "--quiet"]
+    return subprocess.Popen([sys.executable, "-m", "bench", *argv], **popen)
+
+
 def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):
     out = tmp_path / "term.mcap"
-    argv = [
-        sys.executable,
-        "-m",
-        "bench",
-        "run",
-        "stand",
-        "--transport",
-        udp_spec,
-        "--duration",
-        "30",
-        "--out",
-        str(out),
-        "--quiet",
-    ]
-    bench = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bench = _start_cli_run(out, udp_spec, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_log(out)
         bench.send_signal(signal.SIGTERM)
@@ -146,21 +138,7 @@ def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):
 
 def test_a_bench_killed_with_sigkill_leaves_a_log_that_recover_salvages(tmp_path, udp_spec):
     out = tmp_path / "killed.mcap"
-    argv = [
-        sys.executable,
-        "-m",
-        "bench",
-        "run",
-        "stand",
-        "--transport",
-        udp_spec,
-        "--duration",
-        "30",
-        "--out",
-        str(out),
-        "--quiet",
-    ]
-    bench = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    bench = _start_cli_run(out, udp_spec, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         _wait_for_log(out)
         bench.kill()  # the children die with it (PR_SET_PDEATHSIG); the logger cannot finish the file
