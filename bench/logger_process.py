@@ -18,10 +18,13 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.mcap_log import BenchLog, LogLevel
+import cantools
+
+from bench.mcap_log import BenchLog, LogLevel, json_bytes
 from bench.telemetry_schemas import schema_for
 from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
+from canbus.frame import Frame
 from canbus.lockstep_bus import BusPort, LockstepBuses
 from canbus.lockstep_clock import LockstepClock
 from canbus.matrix import CommunicationMatrix
@@ -29,6 +32,7 @@ from canbus.telemetry import parse_datagram
 from canbus.transport import TransportSpec, open_bus, receive
 
 TELEMETRY_BUFFER_BYTES = 8 * 1024 * 1024
+DECODE_CACHE_SIZE = 65536  # distinct frames (bus, id, data) kept decoded
 
 
 @dataclass
@@ -88,16 +92,32 @@ class FrameLogger:
             for m in bus.db.messages
         }
         self.telemetry = telemetry
+        self._decode_cache: dict[tuple, tuple[cantools.database.Message, bytes]] = {}
 
     def deliveries(self, deliveries: list[Delivery]) -> None:
         for delivery in deliveries:
             frame = delivery.frame
             sender = frame.sender or self.senders.get((frame.bus, frame.arbitration_id), "unknown")
             self.log.frame(delivery, sender)
-            codec = self.codecs[frame.bus]
-            decoded = codec.decode(frame)
+            decoded = self._decoded(frame)
             if decoded is not None:
-                self.log.decoded(frame.bus, codec.message(decoded.name), decoded.signals, delivery)
+                self.log.decoded_json(frame.bus, decoded[0], decoded[1], delivery)
+
+    def _decoded(self, frame: Frame) -> tuple[cantools.database.Message, bytes] | None:
+        """The DBC message and its signals as JSON; the same bytes on a bus decode once (a standing robot sends
+        mostly the same frames), frames the codec rejects are decoded, and counted, every time."""
+        key = (frame.bus, frame.arbitration_id, frame.is_extended_id, frame.data)
+        cached = self._decode_cache.get(key)
+        if cached is not None:
+            return cached
+        codec = self.codecs[frame.bus]
+        decoded = codec.decode(frame)
+        if decoded is None:
+            return None
+        if len(self._decode_cache) >= DECODE_CACHE_SIZE:
+            self._decode_cache.clear()
+        cached = self._decode_cache[key] = (codec.message(decoded.name), json_bytes(decoded.signals))
+        return cached
 
     def drain_telemetry(self) -> None:
         for datagram in self.telemetry.pop_all():
@@ -155,7 +175,7 @@ def run_logger(config: LoggerConfig) -> int:
 
 def _lockstep(clock_socket: str, matrix: CommunicationMatrix, ports: list[BusPort], frames: FrameLogger) -> None:
     with LockstepClock(clock_socket, "logger") as clock:
-        buses = LockstepBuses("logger", clock, ports, len(matrix.buses))
+        buses = LockstepBuses("logger", clock, ports, len(matrix.buses), listen_only=True)
         while (step := buses.begin_tick()) is not None:
             _, deliveries = step
             frames.deliveries(deliveries)

@@ -18,6 +18,7 @@ wall time, so a bench killed with SIGKILL leaves a file readable up to its last 
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from dataclasses import dataclass
@@ -153,25 +154,24 @@ class BenchLog:
     # --- records --------------------------------------------------------------------------------------------
     def frame(self, delivery: Delivery, sender: str) -> None:
         frame = delivery.frame
-        channel = self.channel(f"/can/{frame.bus}/frames", "johnnie.CanFrame", FRAME_SCHEMA)
-        record = {
-            "id": frame.arbitration_id,
-            "extended": frame.is_extended_id,
-            "fd": frame.is_fd,
-            "brs": frame.bitrate_switch,
-            "dlc": frame.dlc,
-            "data": list(frame.data),
-            "direction": "host_tx" if sender == "host" else "host_rx",
-            "sender": sender,
-            "queued_ns": delivery.queued_ns,
-            "start_ns": delivery.start_ns,
-        }
-        self.write(channel, delivery.end_ns, delivery.queued_ns, _json(record))
+        topic = f"/can/{frame.bus}/frames"
+        channel = (
+            self._channels[topic] if topic in self._channels else self.channel(topic, "johnnie.CanFrame", FRAME_SCHEMA)
+        )
+        self.write(channel, delivery.end_ns, delivery.queued_ns, _frame_json(delivery, sender))
         self.counts.frames[frame.bus] = self.counts.frames.get(frame.bus, 0) + 1
 
     def decoded(self, bus: str, message: cantools.database.Message, signals: dict, delivery: Delivery) -> None:
-        channel = self.channel(f"/can/{bus}/{message.name}", f"johnnie.{message.name}", message_schema(message))
-        self.write(channel, delivery.end_ns, delivery.queued_ns, _json(signals))
+        self.decoded_json(bus, message, json_bytes(signals), delivery)
+
+    def decoded_json(self, bus: str, message: cantools.database.Message, data: bytes, delivery: Delivery) -> None:
+        """:meth:`decoded` with the signals already encoded as JSON (``data``)."""
+        topic = f"/can/{bus}/{message.name}"
+        if topic in self._channels:
+            channel = self._channels[topic]
+        else:
+            channel = self.channel(topic, f"johnnie.{message.name}", message_schema(message))
+        self.write(channel, delivery.end_ns, delivery.queued_ns, data)
         self.counts.decoded += 1
 
     def telemetry(self, topic: str, log_time_ns: int, payload: bytes, schema: dict) -> None:
@@ -189,7 +189,7 @@ class BenchLog:
             "file": "",
             "line": 0,
         }
-        self.write(channel, log_time_ns, log_time_ns, _json(record))
+        self.write(channel, log_time_ns, log_time_ns, json_bytes(record))
         self.counts.events += 1
 
     def attach(self, name: str, data: bytes, media_type: str, log_time_ns: int = 0) -> None:
@@ -205,5 +205,27 @@ class BenchLog:
             self._file.close()
 
 
-def _json(record: dict) -> bytes:
+def json_bytes(record: dict) -> bytes:
+    """A record as the log stores it: compact JSON, UTF-8."""
     return json.dumps(record, separators=(",", ":")).encode()
+
+
+@functools.lru_cache(maxsize=1024)
+def _json_string(text: str) -> str:
+    return json.dumps(text)
+
+
+_FALSE_TRUE = ("false", "true")
+
+
+def _frame_json(delivery: Delivery, sender: str) -> bytes:
+    """The raw-frame record of :data:`FRAME_SCHEMA`, byte for byte what :func:`json_bytes` makes of it, formatted
+    directly (it is the logger's most frequent record)."""
+    frame = delivery.frame
+    direction = "host_tx" if sender == "host" else "host_rx"
+    return (
+        f'{{"id":{frame.arbitration_id},"extended":{_FALSE_TRUE[frame.is_extended_id]},'
+        f'"fd":{_FALSE_TRUE[frame.is_fd]},"brs":{_FALSE_TRUE[frame.bitrate_switch]},"dlc":{len(frame.data)},'
+        f'"data":[{",".join(map(str, frame.data))}],"direction":"{direction}","sender":{_json_string(sender)},'
+        f'"queued_ns":{delivery.queued_ns},"start_ns":{delivery.start_ns}}}'
+    ).encode()

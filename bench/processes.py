@@ -3,6 +3,9 @@
 Children run in their own session so that a Ctrl-C at the terminal reaches only the bench, which then stops them
 in order (the plant first: the lockstep followers see their clock end and finish on their own; the logger last,
 so it can finish the log). A child that dies makes the bench stop the rest and say which one and why.
+
+``JOHNNIE_BENCH_CHILD_WRAPPER`` (a shell-quoted command prefix) runs every child under that command, e.g. the
+speed benchmark's profiler (``benchmarks/bench_speed.py --profile``).
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -86,7 +90,8 @@ class ProcessGroup:
     children: list[Child] = field(default_factory=list)
 
     def add(self, name: str, argv: Sequence[str], stderr_dir: Path, stdout_pipe: bool = False) -> Child:
-        child = Child(name, [sys.executable, *argv], stderr_dir / f"{name}.stderr", stdout_pipe=stdout_pipe)
+        wrapper = shlex.split(os.environ.get("JOHNNIE_BENCH_CHILD_WRAPPER", ""))
+        child = Child(name, [sys.executable, *wrapper, *argv], stderr_dir / f"{name}.stderr", stdout_pipe=stdout_pipe)
         self.children.append(child)
         return child
 

@@ -14,21 +14,30 @@ uses to log the sender.
 
 from __future__ import annotations
 
+import errno
 import ipaddress
 import itertools
 import os
+import select
 import socket
+import struct
 import time
 from typing import Any
 
 import can
+import msgpack
 from can.interfaces.udp_multicast import UdpMulticastBus
+
+from canbus.frame import Frame
 
 DEFAULT_GROUP = "239.74.163.10"
 DEFAULT_PORT = 43200
 RECEIVE_BUFFER_BYTES = 16 * 1024 * 1024
 _TAG_SEPARATOR = "#"
 _instance_counter = itertools.count()
+_TIMESPEC = struct.Struct("@ll")
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+_MAX_DATAGRAM = 4096
 
 
 def sender_of(channel: object) -> str:
@@ -58,6 +67,13 @@ class HostLocalUdpBus(UdpMulticastBus):
         self._enlarge_receive_buffer()
         self._tag = _TAG_SEPARATOR.join((sender or "node", str(os.getpid()), str(next(_instance_counter))))
         self.channel_info = f"host-local udp {channel}:{port} (TTL 0)"
+        multicast = self._multicast  # python-can keeps its socket and settings private
+        self._sock: socket.socket = multicast._socket
+        self._destination = (multicast.group, multicast.port)
+        self._ancillary_size = multicast.received_ancillary_buffer_size if multicast.timestamp_nanosecond else 0
+        self._packer = msgpack.Packer(use_bin_type=True)
+        self._poll = select.poll()
+        self._poll.register(self._sock, select.POLLIN)
 
     def _enlarge_receive_buffer(self) -> None:
         """Room for bursts: a datagram costs ~1 KiB of socket buffer, so the default 208 KiB drops a burst of
@@ -72,6 +88,92 @@ class HostLocalUdpBus(UdpMulticastBus):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         msg.channel = self._tag
         super().send(msg, timeout)
+
+    # --- the bench's fast path: the same datagrams as python-can's, without a can.Message in between ----------
+    def send_frame(self, frame: Frame) -> None:
+        """Send ``frame``: the datagram :meth:`send` would send for ``frame.to_message()``, built directly."""
+        record = {
+            "timestamp": frame.timestamp_ns / 1e9,
+            "arbitration_id": frame.arbitration_id,
+            "is_extended_id": frame.is_extended_id,
+            "is_remote_frame": False,
+            "is_error_frame": False,
+            "channel": self._tag,
+            "dlc": len(frame.data),
+            "data": frame.data,
+            "is_fd": frame.is_fd,
+            "bitrate_switch": frame.bitrate_switch,
+            "error_state_indicator": False,
+        }  # the keys and their order of python-can's udp_multicast.utils.pack_message
+        if frame.is_fd:
+            raise can.CanOperationError("cannot send FD message over bus with CAN FD disabled")
+        try:
+            self._sock.sendto(self._packer.pack(record), self._destination)
+        except OSError as error:
+            raise can.CanOperationError("failed to send via socket") from error
+
+    def receive_frame(self, bus_name: str, timeout: float | None) -> Frame | None:
+        """The next frame of another bus object as a :class:`Frame` stamped with the kernel's receive time in
+        integer ns, or None after ``timeout`` seconds (None: wait forever). What :meth:`recv` returns, without
+        python-can's per-message machinery: one ``recvmsg`` when a datagram is waiting, ``poll`` only when not."""
+        if self._filters:
+            msg = self.recv(timeout)  # software filters: python-can's path
+            if msg is None:
+                return None
+            return Frame.from_message(bus_name, msg, round(msg.timestamp * 1e9), sender=sender_of(msg.channel))
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            try:
+                data, ancillary, _, _ = self._sock.recvmsg(_MAX_DATAGRAM, self._ancillary_size, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                remaining = None if deadline is None else deadline - time.monotonic()
+                if remaining is not None and remaining <= 0:
+                    return None
+                if not self._wait_readable(remaining):
+                    return None
+                continue
+            except OSError as error:
+                raise can.CanOperationError(f"Failed to receive from IP/UDP socket: {error}") from error
+            frame = self._frame(bus_name, data, ancillary)
+            if frame is not None:
+                return frame
+
+    def _wait_readable(self, timeout_s: float | None) -> bool:
+        try:
+            return bool(self._poll.poll(None if timeout_s is None else max(1, int(timeout_s * 1000 + 0.999))))
+        except OSError as error:
+            if error.errno == errno.EINTR:
+                return True
+            raise can.CanOperationError(f"Failed to wait for IP/UDP socket: {error}") from error
+
+    def _frame(self, bus_name: str, datagram: bytes, ancillary: list) -> Frame | None:
+        """The frame in ``datagram``, or None for this bus object's own frames and FD frames (dropped, as
+        :meth:`recv` does); raises ``CanOperationError`` for a datagram that is no frame."""
+        try:
+            record = msgpack.unpackb(datagram, raw=False)
+            channel = record["channel"]
+            if channel == self._tag or record["is_fd"]:
+                return None
+            arbitration_id, extended, data = record["arbitration_id"], record["is_extended_id"], record["data"]
+        except Exception as exception:
+            raise can.CanOperationError("could not unpack received message") from exception
+        if not (0 <= arbitration_id < (0x20000000 if extended else 0x800)) or len(data) > 8:
+            raise can.CanOperationError("could not unpack received message: not a classic CAN frame")
+        if ancillary:
+            seconds, nanoseconds = _TIMESPEC.unpack(ancillary[0][2][: _TIMESPEC.size])
+            timestamp_ns = seconds * 1_000_000_000 + nanoseconds
+        else:
+            timestamp_ns = time.time_ns()
+        return Frame(
+            bus_name,
+            arbitration_id,
+            bytes(data),
+            timestamp_ns,
+            extended,
+            False,
+            record["bitrate_switch"],
+            sender_of(channel),
+        )
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + timeout

@@ -10,6 +10,10 @@ Same seed and configuration ⇒ the same frames, in the same order, with the sam
 
 Frames queued in tick k are delivered at the earliest in tick k+1 (like a board polling its CAN mailbox in its
 periodic task), at the end of their transmission.
+
+A node that only listens (the logger) acknowledges each tick as soon as it arrives, with nothing sent, and does
+its work while the others run the next tick: it sees exactly the same frames at the same virtual times, stays
+at most one tick behind (it takes the next tick only when done with this one) and is off the critical path.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import can
 from canbus.bus_timing import BusTimingModel, Delivery, arbitration_key
 from canbus.frame import Frame
 from canbus.lockstep_clock import LockstepError, Tick
-from canbus.transport import receive
+from canbus.transport import receive, send
 
 RECEIVE_TIMEOUT_S = 10.0
 
@@ -60,8 +64,11 @@ class BusPort:
 class LockstepBuses:
     """The buses of node ``node`` driven by a lockstep clock."""
 
-    def __init__(self, node: str, clock: ClockLike, ports: list[BusPort], bus_count: int) -> None:
+    def __init__(
+        self, node: str, clock: ClockLike, ports: list[BusPort], bus_count: int, *, listen_only: bool = False
+    ) -> None:
         self.node = node
+        self.listen_only = listen_only
         self.clock = clock
         self.ports = {p.name: p for p in ports}
         self.models = {p.name: BusTimingModel(p.bitrate) for p in ports}
@@ -79,6 +86,8 @@ class LockstepBuses:
         tick = self.clock.wait_tick()
         if tick is None:
             return None
+        if self.listen_only:
+            self.clock.ack(pack_counts(self._sent))
         if self._previous_ns is not None:
             self._collect(tick)
         self._previous_ns = self.now_ns = tick.t_ns
@@ -91,9 +100,11 @@ class LockstepBuses:
     def send(self, frame: Frame) -> None:
         """Queue ``frame`` now (the current tick's time) and put it on the transport; ``frame.sender`` names the
         sending node (default: this process's name)."""
+        if self.listen_only:
+            raise LockstepError(f"{self.node} only listens: it cannot send {frame}")
         port = self.ports[frame.bus]
         frame = replace(frame, timestamp_ns=self.now_ns, sender=frame.sender or self.node)
-        port.bus.send(frame.to_message())
+        send(port.bus, frame)
         self.models[frame.bus].enqueue(frame, self.now_ns)
         self._sent[port.index] += 1
         self.frames_sent += 1
@@ -111,9 +122,10 @@ class LockstepBuses:
         return deliveries
 
     def end_tick(self) -> None:
-        """Acknowledge the tick with this node's frame counts."""
-        self.clock.ack(pack_counts(self._sent))
-        self._sent = [0] * len(self._sent)
+        """Acknowledge the tick with this node's frame counts (a listening node has acknowledged it already)."""
+        if not self.listen_only:
+            self.clock.ack(pack_counts(self._sent))
+            self._sent = [0] * len(self._sent)
 
     def _collect(self, tick: Tick) -> None:
         expected = [0] * len(self._sent)

@@ -18,6 +18,7 @@ blocking (the bench runs ~10 processes on 2 cores: nobody spins).
 
 from __future__ import annotations
 
+import functools
 import socket
 import struct
 import time
@@ -57,6 +58,42 @@ def send_message(sock: socket.socket, kind: MessageType, body: bytes = b"") -> N
     sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
 
 
+class MessageReader:
+    """Reads whole messages from one stream socket with as few ``recv`` calls as possible: a message of the
+    protocol is short, so one ``recv`` usually brings it in full (a tick costs one system call, not two)."""
+
+    def __init__(self, sock: socket.socket, chunk: int = 65536) -> None:
+        self.sock = sock
+        self._chunk = chunk
+        self._buffer = b""
+
+    def next(self) -> tuple[MessageType, bytes] | None:
+        """The next message, or None if the peer closed the connection."""
+        while True:
+            if len(self._buffer) >= _HEADER.size:
+                length, kind = _HEADER.unpack_from(self._buffer)
+                end = _HEADER.size + length - 1
+                if len(self._buffer) >= end:
+                    body, self._buffer = self._buffer[_HEADER.size : end], self._buffer[end:]
+                    return MessageType(kind), body
+            chunk = self.sock.recv(self._chunk)
+            if not chunk:
+                return None
+            self._buffer = self._buffer + chunk if self._buffer else chunk
+
+
+def recv_message(sock: socket.socket) -> tuple[MessageType, bytes] | None:
+    """The next message, or None if the peer closed the connection (unbuffered: reads exactly one message)."""
+    head = _recv_exact(sock, _HEADER.size)
+    if head is None:
+        return None
+    length, kind = _HEADER.unpack(head)
+    body = _recv_exact(sock, length - 1) if length > 1 else b""
+    if body is None:
+        return None
+    return MessageType(kind), body
+
+
 def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
     chunks, got = [], 0
     while got < n:
@@ -68,23 +105,17 @@ def _recv_exact(sock: socket.socket, n: int) -> bytes | None:
     return b"".join(chunks)
 
 
-def recv_message(sock: socket.socket) -> tuple[MessageType, bytes] | None:
-    """The next message, or None if the peer closed the connection."""
-    head = _recv_exact(sock, _HEADER.size)
-    if head is None:
-        return None
-    length, kind = _HEADER.unpack(head)
-    body = _recv_exact(sock, length - 1) if length > 1 else b""
-    if body is None:
-        return None
-    return MessageType(kind), body
+@functools.lru_cache(maxsize=256)
+def _encoded_name(name: str) -> bytes:
+    raw = name.encode()
+    return _NAME_LEN.pack(len(raw)) + raw
 
 
 def encode_tick(tick: Tick) -> bytes:
     parts = [_TICK.pack(tick.k, tick.t_ns, len(tick.peers))]
     for name in sorted(tick.peers):
-        raw = name.encode()
-        parts += [_NAME_LEN.pack(len(raw)), raw, _PAYLOAD_LEN.pack(len(tick.peers[name])), tick.peers[name]]
+        payload = tick.peers[name]
+        parts += [_encoded_name(name), _PAYLOAD_LEN.pack(len(payload)), payload]
     return b"".join(parts)
 
 
@@ -94,13 +125,18 @@ def decode_tick(body: bytes) -> Tick:
     for _ in range(count):
         (n,) = _NAME_LEN.unpack_from(body, pos)
         pos += _NAME_LEN.size
-        name = body[pos : pos + n].decode()
+        name = _decoded_name(body[pos : pos + n])
         pos += n
         (p,) = _PAYLOAD_LEN.unpack_from(body, pos)
         pos += _PAYLOAD_LEN.size
         peers[name] = body[pos : pos + p]
         pos += p
     return Tick(k, t_ns, peers)
+
+
+@functools.lru_cache(maxsize=256)
+def _decoded_name(raw: bytes) -> str:
+    return raw.decode()
 
 
 def encode_ack(k: int, payload: bytes) -> bytes:
@@ -134,12 +170,13 @@ class LockstepClock:
                     raise LockstepError(f"no lockstep master at {path} after {connect_timeout_s} s") from None
                 time.sleep(0.02)  # the master is starting up
         send_message(self._sock, MessageType.REGISTER, name.encode())
+        self._reader = MessageReader(self._sock)
 
     def wait_tick(self) -> Tick | None:
         """Block until the next TICK; None after STOP (or if the master went away)."""
         if self._pending is not None:
             raise LockstepError(f"{self.name}: tick {self._pending} not acked yet")
-        msg = recv_message(self._sock)
+        msg = self._reader.next()
         if msg is None:
             return None
         kind, body = msg

@@ -145,10 +145,20 @@ def _check_socketcan(channel: str) -> None:
         )
 
 
+def send(bus: can.BusABC, frame: Frame) -> None:
+    """Put ``frame`` on ``bus`` (python-can's ``send``; the host-local fallback builds its datagram directly)."""
+    if isinstance(bus, HostLocalUdpBus):
+        bus.send_frame(frame)
+    else:
+        bus.send(frame.to_message())
+
+
 def receive(bus: can.BusABC, bus_name: str, timeout: float | None) -> Frame | None:
     """One received frame as a :class:`Frame` with an integer-ns timestamp (kernel receive time where the
     interface provides it), or None on timeout."""
     try:
+        if isinstance(bus, HostLocalUdpBus):
+            return bus.receive_frame(bus_name, timeout)
         msg = bus.recv(timeout)
     except can.CanOperationError as exc:
         if getattr(exc, "error_code", None) == errno.ENETDOWN:

@@ -40,7 +40,7 @@ from canbus.lockstep_clock import LockstepClock, LockstepError
 from canbus.matrix import CommunicationMatrix
 from canbus.protocol import BoardState, ErrorCode
 from canbus.telemetry import TelemetrySender
-from canbus.transport import TransportError, default_spec, open_bus, receive
+from canbus.transport import TransportError, default_spec, open_bus, receive, send
 from firmware_emulator.bench_top import BenchTopDrives
 from firmware_emulator.board import SAMPLE_PERIOD_NS, Board, BoardReport
 from firmware_emulator.wiring import BoardSensors, BoardWiring, region_name
@@ -221,7 +221,7 @@ class BoardProcess:
 
     def _send(self, frame: Frame) -> None:
         try:
-            self.buses[frame.bus].send(frame.to_message())
+            send(self.buses[frame.bus], frame)
         except can.CanError:
             self.stats.send_errors += 1  # a full transmit queue: the frame is lost, as on a real controller
 

@@ -19,7 +19,7 @@ from canbus.lockstep_bus import BusPort, LockstepBuses
 from canbus.lockstep_clock import TICK_NS, LockstepClock
 from canbus.matrix import CommunicationMatrix
 from canbus.telemetry import TelemetrySender
-from canbus.transport import open_bus, receive
+from canbus.transport import open_bus, receive, send
 from host_controller.host import Controller, HoldController, Host, HostTiming
 
 LOG_INFO = 2
@@ -79,7 +79,7 @@ def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry:
             while (frame := receive(port.bus, port.name, 0.0)) is not None:
                 deliveries.append(Delivery(frame, t_ns, t_ns, t_ns))
         for frame in host.tick(t_ns, deliveries):
-            ports[host.matrix.buses[frame.bus].index].bus.send(frame.to_message())
+            send(ports[host.matrix.buses[frame.bus].index].bus, frame)
         publish(host, telemetry)
 
 

@@ -11,6 +11,7 @@ from collections.abc import Iterable
 
 from canbus.lockstep_clock import (
     LockstepError,
+    MessageReader,
     MessageType,
     Tick,
     decode_ack,
@@ -37,6 +38,8 @@ class LockstepMaster:
         self.timeout_s = timeout_s
         self.peers: dict[str, bytes] = {}
         self._conns: dict[str, socket.socket] = {}
+        self._readers: dict[str, MessageReader] = {}
+        self._selector = selectors.DefaultSelector()
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._listener.bind(path)
         self._listener.listen(len(self.expected) + 4)
@@ -65,42 +68,45 @@ class LockstepMaster:
                 conn.close()
                 raise LockstepError(f"unexpected or duplicate lockstep follower {name!r}")
             self._conns[name] = conn
+            self._readers[name] = MessageReader(conn)
+            self._selector.register(conn, selectors.EVENT_READ, name)
 
     def tick(self, k: int, t_ns: int) -> dict[str, bytes]:
         """Send TICK(k, t_ns, last acks) to every follower and block until all have acked; returns the acks."""
+        self.send_tick(k, t_ns)
+        return self.collect_acks(k)
+
+    def send_tick(self, k: int, t_ns: int) -> None:
+        """The first half of :meth:`tick`: TICK(k, t_ns, last acks) to every follower."""
         body = encode_tick(Tick(k, t_ns, self.peers))
         for name, conn in self._conns.items():
             try:
                 send_message(conn, MessageType.TICK, body)
             except OSError:
                 raise FollowerDisconnected(name) from None
-        self.peers = self._collect_acks(k)
-        return self.peers
 
-    def _collect_acks(self, k: int) -> dict[str, bytes]:
+    def collect_acks(self, k: int) -> dict[str, bytes]:
+        """The second half of :meth:`tick`: block until every follower has acked tick ``k``; returns the acks."""
         acks: dict[str, bytes] = {}
-        with selectors.DefaultSelector() as sel:
-            for name, conn in self._conns.items():
-                sel.register(conn, selectors.EVENT_READ, name)
-            while len(acks) < len(self._conns):
-                events = sel.select(self.timeout_s)
-                if not events:
-                    late = sorted(set(self._conns) - set(acks))
-                    raise LockstepError(f"no ACK for tick {k} within {self.timeout_s} s from {', '.join(late)}")
-                for key, _ in events:
-                    name = key.data
-                    try:
-                        msg = recv_message(key.fileobj)  # type: ignore[arg-type]
-                    except OSError:
-                        msg = None
-                    if msg is None:
-                        raise FollowerDisconnected(name)
-                    kind, body = msg
-                    acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
-                    if acked != k:
-                        raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
-                    acks[name] = payload
-                    sel.unregister(key.fileobj)
+        while len(acks) < len(self._conns):
+            events = self._selector.select(self.timeout_s)
+            if not events:
+                late = sorted(set(self._conns) - set(acks))
+                raise LockstepError(f"no ACK for tick {k} within {self.timeout_s} s from {', '.join(late)}")
+            for key, _ in events:
+                name = key.data
+                try:
+                    msg = self._readers[name].next()
+                except OSError:
+                    msg = None
+                if msg is None:
+                    raise FollowerDisconnected(name)
+                kind, body = msg
+                acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
+                if acked != k or name in acks:
+                    raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
+                acks[name] = payload
+        self.peers = acks
         return acks
 
     def stop(self, t_ns: int = 0) -> None:
@@ -112,9 +118,11 @@ class LockstepMaster:
                 send_message(conn, MessageType.STOP, body)
 
     def close(self) -> None:
+        self._selector.close()
         for conn in self._conns.values():
             conn.close()
         self._conns.clear()
+        self._readers.clear()
         self._listener.close()
         if os.path.exists(self.path):
             os.unlink(self.path)

@@ -1,0 +1,203 @@
+"""Speed of the full bench in lockstep: real-time factor and where the time goes (issue 6, point 5).
+
+Runs ``johnnie-bench run`` in-process (:class:`bench.run.BenchRun`, logging on, the host-local UDP transport on
+a port of its own) for the ``stand`` scenario and, if it is shipped, ``walk``; prints per scenario
+
+* the real-time factor of the lockstep loop (simulated time / the plant's wall time from its first to its last
+  tick) and of the whole command (start-up and summary included),
+* the wall time per 400 us tick,
+* the CPU time of every child process (user + system from ``/proc/<pid>/stat``, sampled while it runs) as
+  seconds, as CPU per tick and as a share of the machine's cores over the loop's wall time.
+
+Run: ``.venv/bin/python benchmarks/bench_speed.py [--duration S] [--boards-per-process N] [SCENARIO ...]``.
+``--profile DIR`` runs every child under cProfile with a CPU-time clock (``time.process_time``: waiting for the
+clock, the bus or the scheduler costs nothing) and prints each child's top functions by CPU time; the
+``.prof`` files stay in DIR for ``python -m pstats``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import runpy
+import shlex
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench import scenario as scenarios  # noqa: E402
+from bench.run import BenchRun, RunOptions  # noqa: E402
+from bench.scenario import SCENARIO_DIR  # noqa: E402
+
+TICK_S = 400e-6
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def machine_busy_seconds() -> float:
+    """CPU seconds all cores of this machine spent busy since boot (``/proc/stat``: all but idle and iowait)."""
+    with open("/proc/stat") as f:
+        values = [int(v) for v in f.readline().split()[1:]]
+    return (sum(values) - values[3] - values[4]) / _CLK_TCK
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of process ``pid`` (all its threads), None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / _CLK_TCK  # utime, stime (fields 14, 15 of proc(5))
+
+
+@dataclass
+class CpuSampler:
+    """Samples the CPU time of a bench's children every ``period_s`` until stopped (the last value before a
+    child exits is kept: at most one period of its CPU is missed)."""
+
+    run: BenchRun
+    period_s: float = 0.05
+    cpu: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.period_s):
+            for child in list(self.run.group.children):
+                if child.popen is not None and (seconds := cpu_seconds(child.popen.pid)) is not None:
+                    self.cpu[child.name] = max(seconds, self.cpu.get(child.name, 0.0))
+
+    def __enter__(self) -> CpuSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+@dataclass
+class LoopClock:
+    """The plant's progress reports: simulated and wall time, and every child's CPU time, at the first and the
+    last report (the lockstep loop proper, without start-up and shutdown)."""
+
+    run: BenchRun | None = None
+    first: tuple[float, float] | None = None  # (sim_s, wall_s)
+    last: tuple[float, float] | None = None
+    cpu_first: dict[str, float] = field(default_factory=dict)
+    cpu_last: dict[str, float] = field(default_factory=dict)
+    busy: list[float] = field(default_factory=lambda: [0.0, 0.0])  # the machine's, at the first and last report
+
+    def __call__(self, sim_s: float, wall_s: float) -> None:
+        cpu, busy = self._cpu(), machine_busy_seconds()
+        if self.first is None:
+            self.first, self.cpu_first, self.busy[0] = (sim_s, wall_s), cpu, busy
+        self.last, self.cpu_last, self.busy[1] = (sim_s, wall_s), cpu, busy
+
+    def _cpu(self) -> dict[str, float]:
+        children = self.run.group.children if self.run is not None else []
+        found = {c.name: cpu_seconds(c.popen.pid) for c in children if c.popen is not None}
+        return {name: seconds for name, seconds in found.items() if seconds is not None}
+
+    def loop_cpu(self) -> dict[str, float]:
+        """CPU seconds of each child between the first and the last report."""
+        return {name: self.cpu_last[name] - self.cpu_first.get(name, 0.0) for name in self.cpu_last}
+
+    def rtf(self) -> tuple[float, float]:
+        """(simulated seconds, wall seconds) between the first and the last progress report."""
+        if self.first is None or self.last is None or self.last[1] <= self.first[1]:
+            return float("nan"), float("nan")
+        return self.last[0] - self.first[0], self.last[1] - self.first[1]
+
+
+def bench_one(name: str, duration: float | None, boards_per_process: int, port: int) -> None:
+    scenario = scenarios.load(name)
+    with tempfile.TemporaryDirectory(prefix="bench-speed-") as tmp:
+        options = RunOptions(
+            scenario,
+            f"udp:239.74.171.{port % 200 + 20}:{port}",
+            Path(tmp) / f"{name}.mcap",
+            duration_s=duration,
+            boards_per_process=boards_per_process,
+            progress=False,
+        )
+        clock = LoopClock()
+        run = BenchRun(options, on_progress=clock)
+        clock.run = run
+        started = time.monotonic()
+        with CpuSampler(run) as sampler:
+            outcome = run.execute()
+        total_wall = time.monotonic() - started
+    sim, wall = clock.rtf()
+    ticks = sim / TICK_S
+    status = "PASS" if outcome.passed else f"FAIL {outcome.failures or outcome.died}"
+    print(f"\n== {name}: {options.duration:g} s simulated, boards per process {boards_per_process}: {status}")
+    print(f"real-time factor, lockstep loop   {sim / wall:6.3f}   ({sim:.2f} s simulated in {wall:.2f} s wall)")
+    print(f"real-time factor, whole command   {options.duration / total_wall:6.3f}   ({total_wall:.1f} s wall)")
+    print(f"wall time per tick                {wall / ticks * 1e6:6.0f} us   (real time: 400 us)")
+    cores = os.cpu_count() or 1
+    loop = clock.loop_cpu()
+    print(f"CPU per process: whole run | lockstep loop: per tick, share of {cores} cores over the loop's wall")
+    for child, seconds in sorted(sampler.cpu.items(), key=lambda item: -loop.get(item[0], 0.0)):
+        _cpu_line(child, seconds, loop.get(child, 0.0), ticks, wall * cores)
+    _cpu_line("all children", sum(sampler.cpu.values()), sum(loop.values()), ticks, wall * cores)
+    others = clock.busy[1] - clock.busy[0] - sum(loop.values())
+    share = others / (wall * cores)
+    print(f"  {'other processes (machine)':28s} {'':7s}   | {others:7.2f} s {'':15s} {share:6.1%}")
+
+
+def _cpu_line(name: str, whole_s: float, loop_s: float, ticks: float, core_s: float) -> None:
+    print(f"  {name:28s} {whole_s:7.2f} s | {loop_s:7.2f} s {loop_s / ticks * 1e6:6.0f} us/tick {loop_s / core_s:6.1%}")
+
+
+def profile_child(out_dir: str, argv: list[str]) -> None:
+    """Run ``python -m MODULE ARGS`` (``argv`` = ``["-m", MODULE, *ARGS]``) under cProfile with a CPU clock."""
+    module = argv[1]
+    sys.argv = [module, *argv[2:]]
+    profile = cProfile.Profile(time.process_time)
+    try:
+        profile.runcall(runpy.run_module, module, run_name="__main__", alter_sys=True)
+    finally:
+        profile.dump_stats(str(Path(out_dir) / f"{module}-{os.getpid()}.prof"))
+
+
+def print_profiles(out_dir: Path, top: int = 25) -> None:
+    for path in sorted(out_dir.glob("*.prof")):
+        print(f"\n-- {path.name}: top {top} by CPU time incl. callees")
+        pstats.Stats(str(path)).sort_stats("cumulative").print_stats(top)
+
+
+def main() -> None:
+    if len(sys.argv) > 2 and sys.argv[1] == "--profile-child":
+        profile_child(sys.argv[2], sys.argv[3:])
+        return
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenarios", nargs="*", help="default: stand, and walk if shipped")
+    ap.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    ap.add_argument("--boards-per-process", type=int, default=None, help="default: RunOptions' default")
+    ap.add_argument("--profile", type=Path, metavar="DIR", help="profile every child (CPU time) into DIR")
+    args = ap.parse_args()
+    names = args.scenarios or ["stand", *(["walk"] if (SCENARIO_DIR / "walk.toml").exists() else [])]
+    per_process = args.boards_per_process or RunOptions.__dataclass_fields__["boards_per_process"].default
+    if args.profile is not None:
+        args.profile.mkdir(parents=True, exist_ok=True)
+        wrapper = [str(Path(__file__).resolve()), "--profile-child", str(args.profile.resolve())]
+        os.environ["JOHNNIE_BENCH_CHILD_WRAPPER"] = shlex.join(wrapper)
+    for i, name in enumerate(names):
+        bench_one(name, args.duration, per_process, 47300 + 10 * (os.getpid() % 50) + i * 5)
+    if args.profile is not None:
+        print_profiles(args.profile)
+
+
+if __name__ == "__main__":
+    main()
