@@ -126,7 +126,7 @@ class BenchRun:
     def _clock_args(self) -> list[str]:
         if self._lockstep():
             return ["--clock", "lockstep", "--clock-socket", self.clock_socket]
-        return ["--clock", "realtime", "--duration", str(self.options.duration)]
+        return ["--clock", "realtime"]  # realtime: run until the bench stops them after the plant's duration
 
     def _logger_argv(self) -> list[str]:
         o = self.options
@@ -179,7 +179,7 @@ class BenchRun:
         if self._lockstep():
             argv += ["--clock-socket", self.clock_socket]
         else:
-            argv += ["--duration", str(self.options.duration)]
+            argv += ["--duration", str(10 * self.options.duration + 60)]  # an upper bound: the bench stops it
         if s.host.get("modeled_compute_ms"):
             argv += ["--modeled-compute-ms", str(s.host["modeled_compute_ms"])]
         if s.gait:
@@ -269,7 +269,8 @@ class BenchRun:
         if self._stop_requested:
             return
         plant.popen.wait()
-        self.group.wait(30.0)
+        if self._lockstep():  # the followers end on the plant's STOP; in realtime the bench stops them
+            self.group.wait(30.0)
         outcome.died = [f"{c.name}: {c.why()}" for c in self.group.dead()]
 
     def _progress(self, line: str) -> None:

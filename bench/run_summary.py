@@ -34,12 +34,17 @@ class RunSummary:
     events: list[str] = field(default_factory=list)
 
     @property
+    def host_started(self) -> bool:
+        """The host enabled every board and started its controller."""
+        return any("controller started" in e for e in self.events)
+
+    @property
     def real_time_factor(self) -> float:
         return self.duration_s / self.wall_s if self.wall_s > 0 else float("nan")
 
     def failures(self, criteria: dict) -> list[str]:
         """The pass criteria of a scenario that this run violates (empty: pass)."""
-        out = []
+        out = [] if self.host_started else ["the host never enabled the boards and started its controller"]
         min_height = criteria.get("min_base_height", FELL_BELOW_M)
         if self.min_base_height_m < min_height:
             out.append(f"fell: base height {self.min_base_height_m:.2f} m < {min_height} m")
