@@ -14,7 +14,7 @@ from pathlib import Path
 
 from canbus.codec import CodecError
 from canbus.matrix import CommunicationMatrix, MatrixError
-from canbus.transport import TransportError, TransportSpec, default_spec
+from canbus.transport import TransportError, TransportSpec, default_spec, open_bus
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 INPUT_ERRORS: tuple[type[BaseException], ...] = (
@@ -209,6 +209,61 @@ def _render(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from bench.log_reader import BenchLogReader
+    from bench.replay import ReplayError
+
+    if (args.bus is None) == (args.into is None):
+        raise UsageError("give either --bus SPEC (onto buses) or --into host (into a fresh host controller)")
+    try:
+        log = BenchLogReader(args.log)
+        return _replay_into_host(args, log) if args.into else _replay_onto_buses(args, log)
+    except ReplayError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _replay_onto_buses(args: argparse.Namespace, log) -> int:
+    from bench.replay import ReplayOptions, log_matrix, logged_deliveries, parse_ids, replay_to_buses
+
+    spec = TransportSpec.parse(args.bus)
+    ids = parse_ids(args.ids) if args.ids else ()
+    matrix = log_matrix(log)
+    names = tuple(b.strip() for b in args.buses.split(",")) if args.buses else tuple(matrix.buses)
+    unknown = [b for b in names if b not in matrix.buses]
+    if unknown:
+        raise UsageError(f"--buses: no bus {', '.join(unknown)} in {args.log} (its buses: {', '.join(matrix.buses)})")
+    options = ReplayOptions(args.rate, args.loop, None, args.start, args.end, ids, names)
+    buses = {}
+    try:
+        for name in names:
+            buses[name] = open_bus(spec, matrix.buses[name].index, node="replay")
+        print(f"replay {args.log} onto {spec} at rate {args.rate:g}" + (" (loop; Ctrl-C stops)" if args.loop else ""))
+        stats = replay_to_buses(logged_deliveries(log, names), buses, options)
+    finally:
+        for bus in buses.values():
+            bus.shutdown()
+    p50, p99, worst = stats.error_percentiles()
+    sent = ", ".join(f"{bus} {n}" for bus, n in stats.sent.items()) or "nothing"
+    print(f"  sent {sum(stats.sent.values())} frames ({sent}) in {stats.wall_s:.2f} s, {stats.passes} pass(es)")
+    print(f"  send-time error p50 {p50:.0f} µs, p99 {p99:.0f} µs, max {worst:.0f} µs")
+    return EXIT_OK
+
+
+def _replay_into_host(args: argparse.Namespace, log) -> int:
+    from bench.process_replay import replay_into_host
+
+    result = replay_into_host(log, controller_name=args.controller, tolerance=args.tolerance)
+    mode = f"within {args.tolerance:g}" if args.tolerance else "exact"
+    print(f"replay {args.log} into a fresh host ({result.controller}): {result.compared} setpoint frames, {mode}")
+    if result.identical:
+        print("  every setpoint matches the log")
+        return EXIT_OK
+    print(f"  {sum(result.counts.values())} differences in {len(result.counts)} signals")
+    for signal, count in sorted(result.counts.items(), key=lambda item: (result.first[item[0]][0].t_ns, item[0])):
+        print(f"  {signal}: {count} differ; first {result.first[signal][0].describe()}")
+    return EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -265,6 +320,20 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--original", action="store_true", help="Tindell's q = 0 analysis, for comparison")
     analyze.add_argument("--all", action="store_true", help="every message, not only the tightest per bus")
     analyze.set_defaults(handler=_analyze)
+
+    rep = sub.add_parser("replay", help="put a log's frames back on buses (--bus), or into a fresh host (--into host)")
+    rep.add_argument("log", type=Path)
+    rep.add_argument("--bus", help="transport spec: logical bus i is opened as bus i of the spec")
+    rep.add_argument("--into", choices=("host",), help="feed the received frames to a fresh host, compare setpoints")
+    rep.add_argument("--rate", type=_positive_float, default=1.0, help="speed factor of the log's timing (1)")
+    rep.add_argument("--loop", action="store_true", help="repeat until interrupted")
+    rep.add_argument("--start", type=float, default=0.0, help="seconds from the log's first frame (0)")
+    rep.add_argument("--end", type=float, help="seconds from the log's first frame (default: the end)")
+    rep.add_argument("--ids", help="identifiers and ranges to send, e.g. 0x180-0x1FF,0x080")
+    rep.add_argument("--buses", help="buses to send, e.g. can0,can1 (default: all)")
+    rep.add_argument("--controller", help="--into host: controller (default: the log's scenario's)")
+    rep.add_argument("--tolerance", type=_positive_float, help="--into host: compare signals within this")
+    rep.set_defaults(handler=_replay)
     return parser
 
 

@@ -1,0 +1,179 @@
+"""Bus replay: the frames of a bench log put back onto CAN buses with their recorded timing.
+
+Every logged frame is sent at its log time (the receive time, i.e. the end of its transmission in the log),
+paced by the wall clock and divided by ``rate``, on logical bus i of a transport spec
+(:func:`canbus.transport.open_bus`). The process sleeps between frames (no busy wait), so a frame leaves late by
+the scheduler's wake-up latency plus the send call; :class:`ReplayStats` reports that send-time error.
+Times of ``--start``/``--end`` are seconds from the log's first frame (a realtime log has epoch timestamps).
+With ``loop`` the selection repeats; the next pass starts one median frame gap after the last frame of a pass.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import numpy as np
+
+from bench.log_reader import BenchLogReader
+from canbus.bus_timing import Delivery
+from canbus.frame import Frame
+from canbus.matrix import CommunicationMatrix
+
+FRAME_TOPIC_SUFFIX = "/frames"
+FALLBACK_LOOP_GAP_NS = 1_000_000  # loop gap of a selection without two distinct frame times
+
+
+class ReplayError(ValueError):
+    """An option or log that replay cannot use; the message says which and why."""
+
+
+def log_matrix(log: BenchLogReader) -> CommunicationMatrix:
+    """The communication matrix of the DBC files attached to the log (the shipped one if it has none), so a
+    log is read with the matrix it was recorded with."""
+    dbcs = {name: data for name, data in log.attachments().items() if name.endswith(".dbc")}
+    if not dbcs:
+        return CommunicationMatrix.load()
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for name in sorted(dbcs):
+            path = Path(tmp) / name
+            path.write_bytes(dbcs[name])
+            paths.append(path)
+        return CommunicationMatrix.load(paths)
+
+
+def logged_deliveries(log: BenchLogReader, buses: Iterable[str] | None = None) -> list[Delivery]:
+    """The raw frames of the log (of ``buses``, default all) as deliveries in log-time order; the frame's
+    ``sender`` is the logged sender, its ``timestamp_ns`` the receive time."""
+    wanted = set(buses) if buses is not None else None
+    topics = [
+        t
+        for t in log.topics
+        if t.startswith("/can/") and t.endswith(FRAME_TOPIC_SUFFIX) and (wanted is None or t.split("/")[2] in wanted)
+    ]
+    if not topics:
+        return []
+    out = []
+    for m in log.messages(topics):
+        d = m.data
+        frame = Frame(
+            m.topic.split("/")[2],
+            d["id"],
+            bytes(d["data"]),
+            m.log_time_ns,
+            d["extended"],
+            d["fd"],
+            d["brs"],
+            d["sender"],
+        )
+        out.append(Delivery(frame, d["queued_ns"], d["start_ns"], m.log_time_ns))
+    return out
+
+
+def parse_ids(text: str) -> tuple[tuple[int, int], ...]:
+    """``0x180-0x1FF,0x080`` → ((0x180, 0x1FF), (0x80, 0x80)): inclusive identifier ranges."""
+    ranges = []
+    for part in text.split(","):
+        lo_text, dash, hi_text = part.strip().partition("-")
+        try:
+            lo = int(lo_text, 0)
+            hi = int(hi_text, 0) if dash else lo
+        except ValueError:
+            example = "e.g. 0x180-0x1FF,0x080"
+            raise ReplayError(f"--ids {text!r}: {part.strip()!r} is not an id or id range ({example})") from None
+        if not 0 <= lo <= hi <= 0x1FFFFFFF:
+            raise ReplayError(f"--ids {text!r}: {part.strip()!r} must be 0 <= low <= high <= 0x1FFFFFFF")
+        ranges.append((lo, hi))
+    return tuple(ranges)
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """What to replay and how fast. ``passes`` bounds ``loop`` (None: until interrupted)."""
+
+    rate: float = 1.0
+    loop: bool = False
+    passes: int | None = None
+    start_s: float = 0.0
+    end_s: float | None = None
+    ids: tuple[tuple[int, int], ...] = ()
+    buses: tuple[str, ...] = ()
+
+
+@dataclass
+class ReplayStats:
+    """Frames sent per bus and the send-time error (actual − scheduled wall time) of every frame [µs]."""
+
+    sent: dict[str, int] = field(default_factory=dict)
+    errors_us: list[float] = field(default_factory=list)
+    passes: int = 0
+    interrupted: bool = False
+    wall_s: float = 0.0
+
+    def error_percentiles(self) -> tuple[float, float, float]:
+        """(p50, p99, max) of the send-time error [µs]; NaN without frames."""
+        if not self.errors_us:
+            return float("nan"), float("nan"), float("nan")
+        a = np.asarray(self.errors_us)
+        return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
+
+
+def select(deliveries: list[Delivery], options: ReplayOptions) -> tuple[list[Delivery], list[int], int]:
+    """The frames to send, each one's offset from the start of a pass [ns], and the loop period [ns]."""
+    if options.end_s is not None and options.end_s <= options.start_s:
+        raise ReplayError(f"--end {options.end_s:g} must be after --start {options.start_s:g}")
+    origin = deliveries[0].end_ns if deliveries else 0
+    start = origin + round(options.start_s * 1e9)
+    end = origin + round(options.end_s * 1e9) if options.end_s is not None else None
+    buses = set(options.buses)
+
+    def wanted(d: Delivery) -> bool:
+        if d.end_ns < start or (end is not None and d.end_ns >= end):
+            return False
+        if buses and d.frame.bus not in buses:
+            return False
+        return not options.ids or any(lo <= d.frame.arbitration_id <= hi for lo, hi in options.ids)
+
+    chosen = [d for d in deliveries if wanted(d)]
+    offsets = [d.end_ns - start for d in chosen]
+    if end is not None:
+        period = end - start
+    else:
+        gaps = np.diff(np.unique(offsets)) if offsets else np.array([])
+        gap = int(np.median(gaps)) if gaps.size else FALLBACK_LOOP_GAP_NS
+        period = (offsets[-1] if offsets else 0) + gap
+    return chosen, offsets, period
+
+
+def replay_to_buses(
+    deliveries: list[Delivery], buses: Mapping[str, can.BusABC], options: ReplayOptions = ReplayOptions()
+) -> ReplayStats:
+    """Send the selected frames on ``buses`` (bus name → python-can bus) at their logged times / rate."""
+    chosen, offsets, period = select(deliveries, options)
+    missing = sorted({d.frame.bus for d in chosen} - set(buses))
+    if missing:
+        raise ReplayError(f"no bus opened for {', '.join(missing)}")
+    stats = ReplayStats(sent={name: 0 for name in sorted({d.frame.bus for d in chosen})})
+    passes = options.passes if options.loop else 1
+    wall0 = time.perf_counter_ns()
+    try:
+        while chosen and (passes is None or stats.passes < passes):
+            base = wall0 + round(stats.passes * period / options.rate)
+            for d, offset in zip(chosen, offsets, strict=True):
+                target = base + round(offset / options.rate)
+                delay = target - time.perf_counter_ns()
+                if delay > 0:
+                    time.sleep(delay / 1e9)
+                stats.errors_us.append((time.perf_counter_ns() - target) / 1e3)
+                buses[d.frame.bus].send(d.frame.to_message())
+                stats.sent[d.frame.bus] += 1
+            stats.passes += 1
+    except KeyboardInterrupt:
+        stats.interrupted = True
+    stats.wall_s = (time.perf_counter_ns() - wall0) / 1e9
+    return stats
