@@ -124,10 +124,13 @@ def run(name: str, ideal: bool = False) -> Result:
             xy = _smooth(data[ia : ib + 1, 1:3], round(2 * gait.step_duration / (t[1] - t[0])))
             path = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
             speed = path / (t[ib] - t[ia] - 2 * gait.step_duration)
+    # A foot that touches down more than once before the other lands (a scuff in the swing, a bounce) counts
+    # once, at its last touchdown.
+    landings = [a for a, b in itertools.pairwise([*landings, (0.0, "", None, 0.0)]) if a[1] != b[1]]
     advances = []
     for (_, _, p0, y0), (_, _, p1, _) in itertools.pairwise(landings):
         advances.append(float(np.array([math.cos(y0), math.sin(y0)]) @ (p1 - p0)[:2]))
-    regular = [a for a in advances[1:-1] if a > 0.5 * gait.step_length]  # the first and closing steps are partial
+    regular = advances[1:-1]  # the first and the closing step are half steps
     reports = [r.compute_ns for r in host.reports if r.compute_ns]
     compute = (float(np.median(reports)) * 1e-6, float(np.max(reports)) * 1e-6) if reports else (0.0, 0.0)
     distance = float(data[-1, 1] - data[0, 1])
