@@ -264,6 +264,35 @@ def _replay_into_host(args: argparse.Namespace, log) -> int:
     return EXIT_FAILED
 
 
+def _export(args: argparse.Namespace) -> int:
+    from bench.log_export import ExportError, export_log, file_format
+    from bench.log_reader import BenchLogReader
+
+    try:
+        file_format(args.out)
+        counts = export_log(BenchLogReader(args.log), args.out)
+    except ExportError as exc:
+        raise UsageError(str(exc)) from None
+    per_bus = ", ".join(f"{bus} {n}" for bus, n in sorted(counts.frames.items()))
+    print(f"wrote {args.out}: {sum(counts.frames.values())} frames ({per_bus})")
+    return EXIT_OK
+
+
+def _import(args: argparse.Namespace) -> int:
+    from bench.log_export import ExportError, import_log, parse_bus_map
+
+    matrix = CommunicationMatrix.load()
+    try:
+        bus_map = parse_bus_map(args.bus_map, matrix) if args.bus_map else None
+        counts = import_log(args.file, args.out, bus_map, matrix)
+    except ExportError as exc:
+        raise UsageError(str(exc)) from None
+    per_bus = ", ".join(f"{bus} {n}" for bus, n in sorted(counts.frames.items()))
+    skipped = f", {counts.skipped} error/remote frames skipped" if counts.skipped else ""
+    print(f"wrote {args.out}: {sum(counts.frames.values())} frames ({per_bus}){skipped}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -334,6 +363,17 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--controller", help="--into host: controller (default: the log's scenario's)")
     rep.add_argument("--tolerance", type=_positive_float, help="--into host: compare signals within this")
     rep.set_defaults(handler=_replay)
+
+    exp = sub.add_parser("export", help="a log's frames to candump .log, ASC or BLF (python-can's writers)")
+    exp.add_argument("log", type=Path)
+    exp.add_argument("-o", "--out", type=Path, required=True, help="OUT.log, OUT.asc or OUT.blf")
+    exp.set_defaults(handler=_export)
+
+    imp = sub.add_parser("import", help="a candump .log, ASC or BLF file to a bench log (frames + decoded signals)")
+    imp.add_argument("file", type=Path, help="FILE.log, FILE.asc or FILE.blf")
+    imp.add_argument("-o", "--out", type=Path, required=True, help="the bench log to write (.mcap)")
+    imp.add_argument("--bus-map", help="file channel to bus, e.g. 0=can0,vcan1=can1 (default: by channel number)")
+    imp.set_defaults(handler=_import)
     return parser
 
 
