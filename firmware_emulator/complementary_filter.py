@@ -38,6 +38,9 @@ DEFAULT_TIME_CONSTANT = 1.0
 (≈ 1.5 m/s² at the ≈ 1 Hz step frequency) ⇒ ≈ 1.4° error. Shorter τ trades the second for the first."""
 
 
+GRAVITY_WINDOW = (0.8 * 9.80665, 1.2 * 9.80665)  # m/s²: a specific force that can be used to align at power-up
+
+
 @dataclass(frozen=True)
 class ComplementaryFilterConfig:
     """τ of both filter paths (s, equal as Fig. 3 requires) and the sampling period (s)."""
@@ -74,8 +77,10 @@ class ComplementaryFilter:
     def update(self, gyro: tuple[float, float, float], accel: tuple[float, float, float]) -> tuple[float, float, float]:
         """Advance one sample: body rates (rad/s) and specific force (m/s²), both in the torso frame.
 
-        Returns (roll, pitch, yaw) in rad. The first sample initializes roll and pitch from the accelerometer and
-        yaw to zero, as the sensor's firmware does at power-up.
+        Returns (roll, pitch, yaw) in rad. The first sample whose specific force is a plausible gravity vector
+        (0.8…1.2 g) initializes roll and pitch from the accelerometer and yaw to zero, as the sensor's firmware
+        does at power-up; before that the outputs stay zero (a sample in free fall — |f| ≈ 0, e.g. the instant the
+        robot is set down — would give an arbitrary tilt that the filter then takes seconds to forget).
         """
         p, q, r = gyro
         acc_roll, acc_pitch = accelerometer_tilt(*accel)
@@ -90,6 +95,8 @@ class ComplementaryFilter:
         u_roll = self._tau * roll_rate + acc_roll
         u_pitch = self._tau * pitch_rate + acc_pitch
         if not self._started:
+            if not GRAVITY_WINDOW[0] <= math.sqrt(sum(a * a for a in accel)) <= GRAVITY_WINDOW[1]:
+                return self.roll, self.pitch, self.yaw
             self._started = True
             self.roll, self.pitch = acc_roll, acc_pitch
             self._u_roll, self._u_pitch, self._yaw_rate = u_roll, u_pitch, yaw_rate

@@ -114,3 +114,11 @@ def test_frequency_response_matches_high_and_low_pass(freq):
         measured = measured_response(ComplementaryFilter(ComplementaryFilterConfig(time_constant=tau)), freq, path, tau)
         assert abs(measured) == pytest.approx(abs(analytic), rel=5e-3), path
         assert np.angle(measured) == pytest.approx(np.angle(analytic), abs=5e-3), path
+
+
+def test_a_sample_in_free_fall_does_not_initialise_the_tilt():
+    f = ComplementaryFilter(ComplementaryFilterConfig(time_constant=1.0, sample_period=4e-4))
+    assert f.update((0.0, 0.0, 0.0), (0.0, 0.3, 0.1)) == (0.0, 0.0, 0.0)  # |f| ≈ 0: robot not yet on the ground
+    tilt = 0.1
+    roll, _, _ = f.update((0.0, 0.0, 0.0), (0.0, 9.81 * math.sin(tilt), 9.81 * math.cos(tilt)))
+    assert roll == pytest.approx(tilt, abs=1e-6)  # aligned by the first plausible gravity vector
