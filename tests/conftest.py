@@ -17,7 +17,12 @@ if hasattr(socket, "AF_CAN"):
     except OSError:
         pass
 
-needs_socketcan = pytest.mark.skipif(not HAS_AF_CAN, reason="this kernel has no AF_CAN; the VM lane runs this")
+
+def needs_socketcan(test):
+    """A test of real SocketCAN: marked ``socketcan`` (the VM lane runs ``pytest -m socketcan`` with vcan0..4) and
+    skipped only where this kernel has no AF_CAN."""
+    skip = pytest.mark.skipif(not HAS_AF_CAN, reason="this kernel has no AF_CAN; the VM lane runs this")
+    return pytest.mark.socketcan(skip(test))
 
 
 def free_udp_port_base(count: int = 8) -> int:

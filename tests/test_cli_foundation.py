@@ -7,6 +7,7 @@ import sys
 
 from bench.cli import main
 from bench.demo_bus import run_demo
+from tests.conftest import needs_socketcan
 
 
 def test_help_lists_the_subcommands(capsys):
@@ -77,3 +78,9 @@ def test_board_command_runs_a_board_alone_and_rejects_unknown_boards(udp_spec, c
     assert "unknown board 'no_such_board'" in capsys.readouterr().err
     assert main(["board", "arm_l", "--bus", udp_spec, "--duration", "0.3"]) == 0
     assert "arm_l: READY" in capsys.readouterr().err
+
+
+@needs_socketcan
+def test_demo_bus_over_socketcan_loses_nothing():
+    result = run_demo("socketcan:vcan*", duration_s=0.5, rate_hz=200)
+    assert result.sent >= 50 and result.lost == 0 and result.decode_errors == 0

@@ -157,3 +157,20 @@ def test_missing_vcan_interface_message_on_any_kernel(monkeypatch):
     assert "CAN interface vcan3 does not exist" in text
     for command in ("sudo modprobe vcan", "sudo ip link add dev vcan3 type vcan", "sudo ip link set up vcan3"):
         assert command in text
+
+
+@pytest.mark.parametrize(
+    ("af_can", "interfaces", "expected"),
+    [(True, 5, "socketcan:vcan*"), (True, 4, "udp"), (False, 5, "udp")],
+)
+def test_transport_selection_prefers_socketcan_when_every_vcan_exists(monkeypatch, af_can, interfaces, expected):
+    import canbus.transport as transport
+
+    monkeypatch.setattr(transport, "socketcan_available", lambda: af_can)
+    monkeypatch.setattr(transport, "network_interface_exists", lambda name: int(name[4:]) < interfaces)
+    assert default_spec(5) == expected
+
+
+@needs_socketcan
+def test_with_vcan0_to_4_the_default_transport_is_socketcan():
+    assert default_spec(5) == "socketcan:vcan*"
