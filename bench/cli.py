@@ -293,6 +293,20 @@ def _import(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report(args: argparse.Namespace) -> int:
+    from bench.log_reader import BenchLogReader
+    from bench.report import write_report
+
+    log = BenchLogReader(args.log)
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"{args.out}: not a directory")
+    report = write_report(log, args.out)
+    print(f"wrote {report.index} with {len(report.plots)} plots")
+    for missing in report.missing:
+        print(f"  {missing}: not in this log")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="johnnie-bench", description="HIL test bench for the biped Johnnie")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -374,6 +388,11 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("-o", "--out", type=Path, required=True, help="the bench log to write (.mcap)")
     imp.add_argument("--bus-map", help="file channel to bus, e.g. 0=can0,vcan1=can1 (default: by channel number)")
     imp.set_defaults(handler=_import)
+
+    rpt = sub.add_parser("report", help="an HTML page with plots (COG/ZMP, joints, ankle torques, load, latency)")
+    rpt.add_argument("log", type=Path)
+    rpt.add_argument("-o", "--out", type=Path, required=True, help="directory for index.html and the PNGs")
+    rpt.set_defaults(handler=_report)
     return parser
 
 

@@ -1,0 +1,289 @@
+"""An HTML report of a bench log: plots (PNG, matplotlib) and the timing table, one page ``DIR/index.html``.
+
+* COG and ZMP: the plant's centre of mass (ground projection) and ZMP from ``/ground_truth``, over time and in
+  the ground plane with the support polygon (convex hull of the l_x × l_y sole plates in contact, eq. 4, at the
+  sole sites of the attached model). The log does not carry the host's references, so they are not drawn.
+* joint tracking: setpoint vs feedback position per joint (decoded SETPOINT_*/FEEDBACK_* channels);
+* ankle torques T_x, T_y of the foot F/T sensors against their eq. 4 limits ±0.5·F_z·l_y and ±0.5·F_z·l_x;
+* bus load over time per bus (exact bits of each frame, summed per window);
+* latency histograms: queued → received of every frame, per bus;
+* the timing table of :func:`bench.timing_analysis.analyse_log`.
+"""
+
+from __future__ import annotations
+
+import html
+import tempfile
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import mujoco
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from bench.log_reader import BenchLogReader
+from bench.replay import log_matrix, logged_deliveries
+from bench.timing_analysis import TimingReport, analyse_log
+from canbus.bus_timing import Delivery
+from canbus.frame_length import exact_bits, transmission_ns
+from canbus.matrix import CommunicationMatrix
+from host_controller.contact_limits import FootContact
+
+LOAD_WINDOW_NS = 10_000_000
+SIDES = ("l", "r")
+POLYGON_SNAPSHOTS = 5
+
+
+@dataclass
+class Report:
+    """What :func:`write_report` wrote: the page, its plots, and the sections left out for lack of data."""
+
+    index: Path
+    plots: list[Path] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+
+
+def write_report(log: BenchLogReader, out_dir: Path) -> Report:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    matrix = log_matrix(log)
+    report = Report(out_dir / "index.html")
+    sections: list[tuple[str, str]] = []
+    topics = defaultdict(list)  # one pass over the log
+    for m in log.messages([t for t in log.topics if not t.endswith("/frames")]):
+        topics[m.topic].append(m)
+    frames = logged_deliveries(log)
+    plots = (
+        ("COG and ZMP", "cog_zmp.png", lambda p: _cog_zmp(log, topics["/ground_truth"], p)),
+        ("Joint tracking", "joints.png", lambda p: _joints(topics, matrix, p)),
+        ("Ankle torques and their eq. 4 limits", "ankle_torques.png", lambda p: _ankle_torques(topics, p)),
+        ("Bus load", "bus_load.png", lambda p: _bus_load(frames, matrix, p)),
+        ("Frame latency (queued → received)", "latency.png", lambda p: _latency(frames, p)),
+    )
+    for title, name, draw in plots:
+        path = out_dir / name
+        if draw(path):
+            report.plots.append(path)
+            sections.append((title, f'<img src="{name}" alt="{html.escape(title)}">'))
+        else:
+            report.missing.append(title)
+            sections.append((title, "<p>not in this log</p>"))
+    sections.append(("Timing", _timing_table(analyse_log(log, matrix))))
+    report.index.write_text(_page(log, sections))
+    return report
+
+
+# --- plots ----------------------------------------------------------------------------------------------------
+def _save(fig, path: Path) -> bool:
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return True
+
+
+def _cog_zmp(log: BenchLogReader, truth: list, path: Path) -> bool:
+    if not truth:
+        return False
+    t = np.array([m.log_time_ns for m in truth]) / 1e9
+    com = np.array([m.data["com"][:2] for m in truth])
+    zmp = np.array([m.data["zmp"][:2] for m in truth])
+    fig, (ax_t, ax_xy) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for k, axis in enumerate("xy"):
+        ax_t.plot(t, com[:, k], label=f"COG {axis}")
+        ax_t.plot(t, zmp[:, k], "--", label=f"ZMP {axis}")
+    ax_t.set(xlabel="t [s]", ylabel="[m]", title="COG (ground projection) and ZMP, ground truth")
+    ax_t.legend(fontsize=8)
+    for polygon in _support_polygons(log, truth):
+        ax_xy.fill(polygon[:, 0], polygon[:, 1], alpha=0.08, color="tab:green", edgecolor="tab:green")
+    ax_xy.plot(com[:, 0], com[:, 1], label="COG")
+    ax_xy.plot(zmp[:, 0], zmp[:, 1], ".", markersize=2, label="ZMP")
+    ax_xy.set(xlabel="x [m]", ylabel="y [m]", title="ground plane, support polygons", aspect="equal")
+    ax_xy.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _support_polygons(log: BenchLogReader, truth: list) -> list[np.ndarray]:
+    """Support polygons at a few instants: hull of the sole plates in contact, placed by the attached model."""
+    model_xml = log.attachments().get("johnnie.xml")
+    if model_xml is None:
+        return []
+    with tempfile.TemporaryDirectory() as tmp:
+        model_path = Path(tmp) / "johnnie.xml"
+        model_path.write_bytes(model_xml)
+        model = mujoco.MjModel.from_xml_path(str(model_path))
+    data = mujoco.MjData(model)
+    foot = FootContact()
+    corners = np.array([[sx * foot.length_x / 2, sy * foot.width_y / 2, 0] for sx in (-1, 1) for sy in (-1, 1)])
+    polygons = []
+    for m in (truth[i] for i in np.linspace(0, len(truth) - 1, POLYGON_SNAPSHOTS).astype(int)):
+        data.qpos[:] = m.data["qpos"]
+        mujoco.mj_kinematics(model, data)
+        points = []
+        for side in SIDES:
+            if m.data["feet"][side]["in_contact"]:
+                site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"sole_{side}")
+                rotation = data.site_xmat[site].reshape(3, 3)
+                points += list((data.site_xpos[site] + corners @ rotation.T)[:, :2])
+        if len(points) >= 3:
+            points = np.array(points)
+            polygons.append(points[ConvexHull(points).vertices])
+    return polygons
+
+
+def _joints(topics: dict[str, list], matrix: CommunicationMatrix, path: Path) -> bool:
+    joints = list(matrix.joints.values())
+    if not any(topics.get(f"/can/{j.bus}/{j.feedback}") for j in joints):
+        return False
+    columns = 4
+    fig, axes = plt.subplots(-(-len(joints) // columns), columns, figsize=(14, 2.2 * -(-len(joints) // columns)))
+    for ax, joint in zip(axes.flat, joints, strict=False):
+        for message, style in ((joint.setpoint, "-"), (joint.feedback, "--")):
+            series = [(m.log_time_ns / 1e9, m.data["position"]) for m in topics.get(f"/can/{joint.bus}/{message}", [])]
+            if series:
+                ax.plot(*zip(*series, strict=True), style, label=message.split("_")[0].lower())
+        ax.set_title(joint.name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(joints) :]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle("joint position [rad]: setpoint vs feedback over t [s]")
+    return _save(fig, path)
+
+
+def _ankle_torques(topics: dict[str, list], path: Path) -> bool:
+    foot = FootContact()
+    series = {}
+    for side in SIDES:
+        forces = [m for t, ms in topics.items() if t.endswith(f"/FT_FORCES_{side.upper()}") for m in ms]
+        torques = [m for t, ms in topics.items() if t.endswith(f"/FT_TORQUES_{side.upper()}") for m in ms]
+        if forces and torques:
+            t = np.array([m.log_time_ns for m in torques], dtype=float)
+            fz = np.interp(t, [m.log_time_ns for m in forces], [m.data["fz"] for m in forces])
+            series[side] = np.column_stack([t, [m.data["tx"] for m in torques], [m.data["ty"] for m in torques], fz])
+    if not series:
+        return False
+    fig, axes = plt.subplots(len(series), 2, figsize=(12, 3.2 * len(series)), squeeze=False)
+    for row, (side, a) in zip(axes, series.items(), strict=True):
+        t = a[:, 0] / 1e9
+        limits = np.array([foot.torque_limits(fz) for fz in a[:, 3]])
+        for ax, k, name, lever in ((row[0], 1, "T_x", "l_y"), (row[1], 2, "T_y", "l_x")):
+            limit = limits[:, k - 1]
+            ax.plot(t, a[:, k], label=f"{name} measured")
+            ax.fill_between(t, -limit, limit, alpha=0.15, label=f"±0.5·F_z·{lever} (eq. 4)")
+            ax.set(xlabel="t [s]", ylabel="[N·m]", title=f"foot {side}: {name}")
+            ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _bus_load(frames: list[Delivery], matrix: CommunicationMatrix, path: Path) -> bool:
+    if not frames:
+        return False
+    fig, ax = plt.subplots(figsize=(12, 3.5))
+    by_bus = defaultdict(list)
+    for d in frames:
+        by_bus[d.frame.bus].append(d)
+    origin = frames[0].end_ns
+    for bus, items in sorted(by_bus.items()):
+        rate = matrix.buses[bus].bitrate if bus in matrix.buses else 1_000_000
+        busy = [
+            transmission_ns(exact_bits(d.frame.arbitration_id, d.frame.data, d.frame.is_extended_id), rate)
+            for d in items
+        ]
+        bins = (np.array([d.end_ns for d in items]) - origin) // LOAD_WINDOW_NS
+        load = np.bincount(bins, weights=busy) / LOAD_WINDOW_NS
+        ax.step(np.arange(len(load)) * LOAD_WINDOW_NS / 1e9, 100 * load, where="post", label=bus)
+    ax.set(xlabel="t [s] from the first frame", ylabel="load [%]", title=f"bus load per {LOAD_WINDOW_NS / 1e6:g} ms")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _latency(frames: list[Delivery], path: Path) -> bool:
+    by_bus = defaultdict(list)
+    for d in frames:
+        by_bus[d.frame.bus].append((d.end_ns - d.queued_ns) / 1e3)
+    if not by_bus:
+        return False
+    fig, ax = plt.subplots(figsize=(12, 3.5))
+    for bus, values in sorted(by_bus.items()):
+        ax.hist(values, bins=60, histtype="step", label=bus)
+    ax.set(xlabel="queued → received [µs]", ylabel="frames", yscale="log", title="frame latency per bus")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+# --- page -----------------------------------------------------------------------------------------------------
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _timing_table(r: TimingReport) -> str:
+    buses = _table(
+        ["bus", "frames", "mean load", "peak load", "mean (worst case)", "peak (worst case)"],
+        [
+            [
+                bus,
+                str(b.frames),
+                f"{b.mean_load:.1%}",
+                f"{b.peak_load:.1%}",
+                f"{b.mean_load_worst_case:.1%}",
+                f"{b.peak_load_worst_case:.1%}",
+            ]
+            for bus, b in r.buses.items()
+        ],
+    )
+    messages = _table(
+        ["message", "bus", "count", "cycle [ms]", "period [ms]", "jitter [ms]", "max gap [ms]"],
+        [
+            [
+                name,
+                m.bus,
+                str(m.count),
+                f"{m.cycle_ms:g}",
+                f"{m.period_ms:.3f}",
+                f"{m.jitter_ms:.3f}",
+                f"{m.max_gap_ms:.3f}",
+            ]
+            for name, m in r.messages.items()
+        ],
+    )
+    latencies = _table(
+        ["latency", "n", "p50 [µs]", "p99 [µs]", "max [µs]"],
+        [
+            [label, str(p.count), f"{p.p50:.1f}", f"{p.p99:.1f}", f"{p.max:.1f}"]
+            for label, p in (
+                ("SYNC → feedback", r.sync_to_feedback_us),
+                ("sample → setpoint", r.sample_to_setpoint_us),
+                ("setpoint → motor", r.setpoint_to_motor_us),
+                ("host compute", r.host_compute_us),
+            )
+        ],
+    )
+    summary = (
+        f"<p>{r.duration_s:.3f} s of traffic; host cycles {r.host_cycles}, deadline misses {r.deadline_misses}, "
+        f"unknown frames {r.unknown_frames}, invalid frames {r.invalid_frames}</p>"
+    )
+    return summary + buses + latencies + messages
+
+
+def _page(log: BenchLogReader, sections: list[tuple[str, str]]) -> str:
+    meta = log.metadata.get("bench", {})
+    facts = ", ".join(
+        f"{k} {html.escape(str(meta[k]))}"
+        for k in ("scenario", "clock", "seed", "duration_s", "git_commit")
+        if k in meta
+    )
+    body = "".join(f"<h2>{html.escape(title)}</h2>{content}" for title, content in sections)
+    style = (
+        "body{font-family:sans-serif;max-width:1300px;margin:auto}img{max-width:100%}"
+        "table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}"
+    )
+    title = html.escape(f"johnnie-bench report: {log.path.name}")
+    head = f"<head><meta charset='utf-8'><title>{title}</title><style>{style}</style></head>"
+    return f"<!doctype html><html>{head}<body><h1>{title}</h1><p>{facts}</p>{body}</body></html>\n"
