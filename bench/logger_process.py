@@ -26,12 +26,13 @@ from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
 from canbus.frame import Frame
 from canbus.lockstep_bus import BusPort, LockstepBuses
-from canbus.lockstep_clock import LockstepClock
+from canbus.lockstep_clock import LockstepClock, yield_to_the_master
 from canbus.matrix import CommunicationMatrix
 from canbus.telemetry import parse_datagram
 from canbus.transport import TransportSpec, open_bus, receive
 
 TELEMETRY_BUFFER_BYTES = 8 * 1024 * 1024
+LOCKSTEP_NICE = 10  # the logger's niceness increment in lockstep
 DECODE_CACHE_SIZE = 65536  # distinct frames (bus, id, data) kept decoded
 
 
@@ -174,6 +175,11 @@ def run_logger(config: LoggerConfig) -> int:
 
 
 def _lockstep(clock_socket: str, matrix: CommunicationMatrix, ports: list[BusPort], frames: FrameLogger) -> None:
+    """In lockstep the logger only listens and acks each tick on arrival, so it is never what the clock waits
+    for; at a lower CPU priority it runs on the core the serial plant leaves idle instead of taking it from the
+    nodes the clock does wait for (it is never more than a tick behind, so it cannot be starved for long)."""
+    os.nice(LOCKSTEP_NICE)
+    yield_to_the_master()
     with LockstepClock(clock_socket, "logger") as clock:
         buses = LockstepBuses("logger", clock, ports, len(matrix.buses), listen_only=True)
         while (step := buses.begin_tick()) is not None:

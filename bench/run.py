@@ -83,6 +83,7 @@ class BenchRun:
         self.telemetry_socket = str(self.workdir / "telemetry.sock")
         self.region_prefix = f"jb{self.workdir.name.rsplit('-', 1)[-1]}"
         self.on_progress = on_progress
+        self.plant_summary: dict | None = None  # the plant's last line: ticks, wall time, lockstep stats
         self._stop_requested = False
 
     # --- the command lines --------------------------------------------------------------------------------------
@@ -278,5 +279,7 @@ class BenchRun:
             record = json.loads(line)
         except ValueError:
             return
+        if isinstance(record, dict) and "ticks" in record:
+            self.plant_summary = record
         if self.on_progress is not None and "progress_t_ns" in record:
             self.on_progress(record["progress_t_ns"] / 1e9, record["wall_s"])

@@ -120,7 +120,54 @@ class LoopClock:
         return self.last[0] - self.first[0], self.last[1] - self.first[1]
 
 
-def bench_one(name: str, duration: float | None, boards_per_process: int, port: int) -> None:
+@dataclass
+class SpeedResult:
+    """One run of the bench, measured."""
+
+    name: str
+    duration_s: float
+    boards_per_process: int
+    status: str
+    sim_s: float  # simulated time between the plant's first and last progress report
+    wall_s: float  # wall time between them
+    total_wall_s: float  # the whole command
+    whole_cpu: dict[str, float]  # per child, whole run
+    loop_cpu: dict[str, float]  # per child, between the first and last progress report
+    others_s: float  # CPU of every other process of the machine during the loop
+    lockstep: dict | None  # the plant's LockstepStats per tick
+
+    @property
+    def rtf(self) -> float:
+        return self.sim_s / self.wall_s
+
+    def print(self) -> None:
+        ticks, cores = self.sim_s / TICK_S, os.cpu_count() or 1
+        core_s, total = self.wall_s * cores, sum(self.loop_cpu.values())
+        print(f"\n== {self.name}: {self.duration_s:g} s simulated, {self.boards_per_process} boards per process")
+        print(f"outcome                           {self.status}")
+        print(f"real-time factor, lockstep loop   {self.rtf:6.3f}   ({self.sim_s:.2f} s sim in {self.wall_s:.2f} s)")
+        whole = self.duration_s / self.total_wall_s
+        print(f"real-time factor, whole command   {whole:6.3f}   ({self.total_wall_s:.1f} s wall, start-up included)")
+        print(f"wall time per tick                {self.wall_s / ticks * 1e6:6.0f} us   (real time: 400 us)")
+        bound = self.sim_s / (total / cores)
+        print(f"CPU-bound limit                   {bound:6.3f}   (RTF if the children's CPU filled all {cores} cores)")
+        print(f"CPU per process: whole run | lockstep loop: per tick, share of {cores} cores over the loop's wall")
+        for child in sorted(self.whole_cpu, key=lambda c: -self.loop_cpu.get(c, 0.0)):
+            _cpu_line(child, self.whole_cpu[child], self.loop_cpu.get(child, 0.0), ticks, core_s)
+        _cpu_line("all children", sum(self.whole_cpu.values()), total, ticks, core_s)
+        others = f"{self.others_s:7.2f} s {'':15s} {self.others_s / core_s:6.1%}"
+        print(f"  {'other processes (machine)':28s} {'':7s}   | {others}")
+        if self.lockstep:
+            ls = self.lockstep
+            print(
+                f"per tick, seen from the plant (lockstep master): its own work {ls['master_us']:.0f} us, "
+                f"sending the TICKs {ls['send_us']:.0f} us; from TICK to ACK:"
+            )
+            for follower, us in sorted(ls["ack_us"].items(), key=lambda item: -item[1]):
+                print(f"  {follower:28s} {us:7.0f} us")
+
+
+def bench_one(name: str, duration: float | None, boards_per_process: int, port: int) -> SpeedResult:
     scenario = scenarios.load(name)
     with tempfile.TemporaryDirectory(prefix="bench-speed-") as tmp:
         options = RunOptions(
@@ -139,21 +186,20 @@ def bench_one(name: str, duration: float | None, boards_per_process: int, port: 
             outcome = run.execute()
         total_wall = time.monotonic() - started
     sim, wall = clock.rtf()
-    ticks = sim / TICK_S
-    status = "PASS" if outcome.passed else f"FAIL {outcome.failures or outcome.died}"
-    print(f"\n== {name}: {options.duration:g} s simulated, boards per process {boards_per_process}: {status}")
-    print(f"real-time factor, lockstep loop   {sim / wall:6.3f}   ({sim:.2f} s simulated in {wall:.2f} s wall)")
-    print(f"real-time factor, whole command   {options.duration / total_wall:6.3f}   ({total_wall:.1f} s wall)")
-    print(f"wall time per tick                {wall / ticks * 1e6:6.0f} us   (real time: 400 us)")
-    cores = os.cpu_count() or 1
     loop = clock.loop_cpu()
-    print(f"CPU per process: whole run | lockstep loop: per tick, share of {cores} cores over the loop's wall")
-    for child, seconds in sorted(sampler.cpu.items(), key=lambda item: -loop.get(item[0], 0.0)):
-        _cpu_line(child, seconds, loop.get(child, 0.0), ticks, wall * cores)
-    _cpu_line("all children", sum(sampler.cpu.values()), sum(loop.values()), ticks, wall * cores)
-    others = clock.busy[1] - clock.busy[0] - sum(loop.values())
-    share = others / (wall * cores)
-    print(f"  {'other processes (machine)':28s} {'':7s}   | {others:7.2f} s {'':15s} {share:6.1%}")
+    return SpeedResult(
+        name,
+        options.duration,
+        boards_per_process,
+        "PASS" if outcome.passed else f"FAIL {outcome.failures or outcome.died}",
+        sim,
+        wall,
+        total_wall,
+        dict(sampler.cpu),
+        loop,
+        clock.busy[1] - clock.busy[0] - sum(loop.values()),
+        (run.plant_summary or {}).get("lockstep"),
+    )
 
 
 def _cpu_line(name: str, whole_s: float, loop_s: float, ticks: float, core_s: float) -> None:
@@ -185,6 +231,7 @@ def main() -> None:
     ap.add_argument("scenarios", nargs="*", help="default: stand, and walk if shipped")
     ap.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     ap.add_argument("--boards-per-process", type=int, default=None, help="default: RunOptions' default")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per scenario; the best is shown (shared machines)")
     ap.add_argument("--profile", type=Path, metavar="DIR", help="profile every child (CPU time) into DIR")
     args = ap.parse_args()
     names = args.scenarios or ["stand", *(["walk"] if (SCENARIO_DIR / "walk.toml").exists() else [])]
@@ -194,7 +241,12 @@ def main() -> None:
         wrapper = [str(Path(__file__).resolve()), "--profile-child", str(args.profile.resolve())]
         os.environ["JOHNNIE_BENCH_CHILD_WRAPPER"] = shlex.join(wrapper)
     for i, name in enumerate(names):
-        bench_one(name, args.duration, per_process, 47300 + 10 * (os.getpid() % 50) + i * 5)
+        results = []
+        for r in range(args.repeat):
+            results.append(bench_one(name, args.duration, per_process, 47300 + 10 * (os.getpid() % 50) + i * 5 + r))
+        if args.repeat > 1:
+            print(f"\n{name}: loop RTF of {args.repeat} runs: {', '.join(f'{r.rtf:.3f}' for r in results)}; the best:")
+        max(results, key=lambda r: r.rtf).print()
     if args.profile is not None:
         print_profiles(args.profile)
 

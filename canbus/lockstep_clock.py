@@ -18,7 +18,9 @@ blocking (the bench runs ~10 processes on 2 cores: nobody spins).
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
 import socket
 import struct
 import time
@@ -146,6 +148,15 @@ def encode_ack(k: int, payload: bytes) -> bytes:
 def decode_ack(body: bytes) -> tuple[int, bytes]:
     (k,) = _ACK.unpack_from(body)
     return k, body[_ACK.size :]
+
+
+def yield_to_the_master() -> None:
+    """Put this follower process in ``SCHED_BATCH``: woken by a TICK, it waits for a free core instead of
+    preempting the master, which therefore sends every TICK before any follower runs (with ~10 processes on 2
+    cores, each TICK sent otherwise could hand the master's core to the follower it woke). No privileges needed;
+    a no-op where the policy does not exist."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
 
 
 class LockstepClock:

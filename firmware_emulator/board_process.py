@@ -36,7 +36,7 @@ import numpy as np
 
 from canbus.frame import Frame
 from canbus.lockstep_bus import BusPort, LockstepBuses
-from canbus.lockstep_clock import LockstepClock, LockstepError
+from canbus.lockstep_clock import LockstepClock, LockstepError, yield_to_the_master
 from canbus.matrix import CommunicationMatrix
 from canbus.protocol import BoardState, ErrorCode
 from canbus.telemetry import TelemetrySender
@@ -183,6 +183,7 @@ class BoardProcess:
         return outgoing
 
     def run_lockstep(self) -> None:
+        yield_to_the_master()
         self.clock = LockstepClock(self.args.clock_socket, self.name)
         ports = [
             BusPort(b, self.matrix.buses[b].index, bus, self.matrix.buses[b].bitrate) for b, bus in self.buses.items()

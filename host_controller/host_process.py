@@ -16,7 +16,7 @@ from dataclasses import asdict
 
 from canbus.bus_timing import Delivery
 from canbus.lockstep_bus import BusPort, LockstepBuses
-from canbus.lockstep_clock import TICK_NS, LockstepClock
+from canbus.lockstep_clock import TICK_NS, LockstepClock, yield_to_the_master
 from canbus.matrix import CommunicationMatrix
 from canbus.telemetry import TelemetrySender
 from canbus.transport import open_bus, receive, send
@@ -53,6 +53,7 @@ def publish(host: Host, telemetry: TelemetrySender) -> None:
 
 
 def run_lockstep(host: Host, ports: list[BusPort], clock_socket: str, telemetry: TelemetrySender) -> None:
+    yield_to_the_master()
     with LockstepClock(clock_socket, "host") as clock:
         buses = LockstepBuses("host", clock, ports, len(host.matrix.buses))
         while (step := buses.begin_tick()) is not None:

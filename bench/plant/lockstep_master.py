@@ -8,6 +8,7 @@ import selectors
 import socket
 import time
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 
 from canbus.lockstep_clock import (
     LockstepError,
@@ -29,6 +30,25 @@ class FollowerDisconnected(LockstepError):
         self.follower = name
 
 
+@dataclass
+class LockstepStats:
+    """Where a lockstep run's wall time went, seen from the master (for the speed benchmark)."""
+
+    ticks: int = 0
+    master_ns: int = 0  # from all acks of one tick to the TICK of the next: the plant's own work
+    send_ns: int = 0  # sending the TICKs
+    ack_ns: dict[str, int] = field(default_factory=dict)  # per follower: from the first TICK sent to its ACK
+
+    def per_tick_us(self) -> dict:
+        n = max(1, self.ticks)
+        return {
+            "ticks": self.ticks,
+            "master_us": round(self.master_ns / n / 1e3, 1),
+            "send_us": round(self.send_ns / n / 1e3, 1),
+            "ack_us": {name: round(ns / n / 1e3, 1) for name, ns in sorted(self.ack_ns.items())},
+        }
+
+
 class LockstepMaster:
     """Listens on ``path``; ``wait_for_followers()``, then one ``tick(k, t_ns)`` per tick, then ``stop()``."""
 
@@ -40,6 +60,9 @@ class LockstepMaster:
         self._conns: dict[str, socket.socket] = {}
         self._readers: dict[str, MessageReader] = {}
         self._selector = selectors.DefaultSelector()
+        self.stats = LockstepStats()
+        self._sent_ns = 0
+        self._acked_ns = 0
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._listener.bind(path)
         self._listener.listen(len(self.expected) + 4)
@@ -78,12 +101,16 @@ class LockstepMaster:
 
     def send_tick(self, k: int, t_ns: int) -> None:
         """The first half of :meth:`tick`: TICK(k, t_ns, last acks) to every follower."""
+        self._sent_ns = now = time.perf_counter_ns()
+        if self._acked_ns:
+            self.stats.master_ns += now - self._acked_ns
         body = encode_tick(Tick(k, t_ns, self.peers))
         for name, conn in self._conns.items():
             try:
                 send_message(conn, MessageType.TICK, body)
             except OSError:
                 raise FollowerDisconnected(name) from None
+        self.stats.send_ns += time.perf_counter_ns() - now
 
     def collect_acks(self, k: int) -> dict[str, bytes]:
         """The second half of :meth:`tick`: block until every follower has acked tick ``k``; returns the acks."""
@@ -106,6 +133,9 @@ class LockstepMaster:
                 if acked != k or name in acks:
                     raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
                 acks[name] = payload
+                self.stats.ack_ns[name] = self.stats.ack_ns.get(name, 0) + time.perf_counter_ns() - self._sent_ns
+        self._acked_ns = time.perf_counter_ns()
+        self.stats.ticks += 1
         self.peers = acks
         return acks
 

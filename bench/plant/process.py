@@ -106,5 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "late_ticks": result.late_ticks,
         "base_position": [round(float(v), 6) for v in truth.base_position],
     }
+    if master is not None:
+        summary["lockstep"] = master.stats.per_tick_us()
     print(json.dumps(summary))
     return 0
