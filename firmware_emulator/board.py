@@ -49,7 +49,7 @@ from canbus.codec import BusCodec
 from canbus.frame import Frame
 from canbus.matrix import CommunicationMatrix, JointInfo
 from canbus.protocol import BoardCommand, BoardState, ControlMode, ErrorCode, JointStatus
-from firmware_emulator.ankle_torque_controller import AnkleTorqueController, AnkleTorqueDesign
+from firmware_emulator.ankle_torque_controller import AnkleTorqueController, AnkleTorqueDesign, sole_torques
 from firmware_emulator.board_schedule import cyclic_timers, event_gap_ns, sync_slots
 from firmware_emulator.complementary_filter import ComplementaryFilter, ComplementaryFilterConfig
 from firmware_emulator.crossover_filter import CrossoverFilter, CrossoverFilterConfig
@@ -531,8 +531,9 @@ class Board:
         return {"fx": fx, "fy": fy, "fz": fz, "saturated": int(self._wrench_saturated)}
 
     def _ft_torques(self) -> dict[str, float]:
-        tx, ty, tz = self.wrench[3:]
-        return {"tx": tx, "ty": ty, "tz": tz, "saturated": int(self._wrench_saturated)}
+        """Torques about the sole centre (the DBC's and eq. 4's reference point), from the sensor origin's."""
+        tx, ty = sole_torques(self.wrench, self.config.ankle_design.sensor_height)
+        return {"tx": tx, "ty": ty, "tz": self.wrench[5], "saturated": int(self._wrench_saturated)}
 
     def _imu_saturated(self) -> bool:
         return any(abs(w) >= GYRO_RANGE for w in self.gyro) or any(abs(a) >= ACCEL_RANGE for a in self.accel)
