@@ -154,3 +154,14 @@ def test_a_bench_killed_with_sigkill_leaves_a_log_that_recover_salvages(tmp_path
     assert not result.complete and result.messages > 0
     log = BenchLogReader(fixed)
     assert log.message_counts()["/ground_truth"] > 0 and "johnnie.xml" in log.attachments()
+
+
+@pytest.mark.parametrize("name", scenario.shipped())
+def test_every_shipped_scenario_starts_the_whole_bench(tmp_path, udp_spec, name):
+    """A short run of each shipped scenario as processes: everything starts, the host enables the boards and
+    runs its controller, nothing dies, the log is complete. (The full acceptance walks are in benchmarks/.)"""
+    outcome = BenchRun(_options(tmp_path, udp_spec, name=name, duration=0.3)).execute()
+    assert not outcome.died, outcome.died
+    assert outcome.summary.host_started, outcome.summary.events
+    assert not outcome.summary.fell
+    assert BenchLogReader(tmp_path / "run.mcap").message_counts()["/ground_truth"] == 150
