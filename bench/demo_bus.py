@@ -18,6 +18,7 @@ from canbus.matrix import CommunicationMatrix
 from canbus.transport import TransportError, TransportSpec, open_bus, receive
 
 BUS = "can1"
+BOARD_START_TIMEOUT_S = 120  # a spawned Python process under software emulation (the VM lane) needs ~40 s
 SEQUENCE_SPAN = 60_000  # sequence numbers travel as encoder counts of knee_l, inside its DBC range
 
 
@@ -72,8 +73,8 @@ def run_demo(spec: str, duration_s: float = 3.0, rate_hz: float = 1000.0) -> Dem
     bus = open_bus(parsed, bus_info.index, node="host")
     board.start()
     try:
-        if not ready.wait(30):
-            raise TransportError("the demo board process did not start within 30 s")
+        if not ready.wait(BOARD_START_TIMEOUT_S):
+            raise TransportError(f"the demo board process did not start within {BOARD_START_TIMEOUT_S} s")
         time.sleep(0.2)  # let the board's socket join before the first frame
         return _exchange(parsed, bus, codec, factor, duration_s, rate_hz)
     finally:

@@ -14,7 +14,9 @@ source "$repo/.venv/bin/activate"
 export MUJOCO_GL=egl HYPOTHESIS_STORAGE_DIRECTORY="$out/.hypothesis"
 cd "$out" || exit 1
 
-python -m pytest "$repo/tests" -m socketcan -p no:cacheprovider -q -rs >"$out/pytest.txt" 2>&1
+# only the files that hold socketcan tests: collecting the whole suite takes minutes under emulation
+mapfile -t files < <(grep -l "needs_socketcan" "$repo"/tests/*.py "$repo"/tests/*/*.py | grep -v conftest)
+python -m pytest "${files[@]}" -m socketcan -p no:cacheprovider -q -rs >"$out/pytest.txt" 2>&1
 echo $? >"$out/pytest.rc"
 
 buses=(vcan0@1000000 vcan1@1000000 vcan2@1000000 vcan3@1000000 vcan4@1000000)
