@@ -25,6 +25,7 @@ from canbus.matrix import CommunicationMatrix
 from dbc import dbc_files
 
 MODEL_PATH = Path(__file__).resolve().parent / "plant" / "johnnie.xml"
+EARLY_FOLLOWERS = ("host", "logger")  # they read only CAN frames: their tick k+1 overlaps the plant's step
 
 
 class BenchError(Exception):
@@ -114,6 +115,8 @@ class BenchRun:
             argv += ["--socket", self.clock_socket]
             for follower in ["logger", "host", *(follower_name(g) for g in self._board_groups())]:
                 argv += ["--follower", follower]
+            for follower in EARLY_FOLLOWERS:
+                argv += ["--early-follower", follower]
         if s.plant.get("ideal_sensors"):
             argv.append("--ideal-sensors")
         if not s.plant.get("gear_friction", True):

@@ -69,6 +69,11 @@ class MessageReader:
         self._chunk = chunk
         self._buffer = b""
 
+    @property
+    def buffered(self) -> bool:
+        """True if bytes of a further message have been read already (``select`` will not report them)."""
+        return bool(self._buffer)
+
     def next(self) -> tuple[MessageType, bytes] | None:
         """The next message, or None if the peer closed the connection."""
         while True:

@@ -71,13 +71,13 @@ class PlantRunner:
     observers: list[Callable[[Plant], None]] = field(default_factory=list)  # called every tick (telemetry)
     crane: StartCrane | None = None  # holds the start pose until the boards enable every amplifier
 
-    def _tick(self, result: RunResult) -> None:
+    def _tick(self, result: RunResult, last: bool = True) -> None:
         p = self.plant
         readings = p.sample_sensors()
         if self.wiring is not None:
             self.wiring.publish(readings)
         if self.master is not None:
-            self.master.tick(p.tick, p.t_ns)
+            self.master.tick(p.tick, p.t_ns, None if last else p.t_ns + TICK_NS)
         if self.hold is not None:
             p.set_commands(self.hold.torque(p.joint_positions(), p.joint_velocities()))
         elif self.wiring is not None:
@@ -96,8 +96,8 @@ class PlantRunner:
         """``ticks`` ticks of virtual time as fast as the followers allow; STOP to the followers at the end."""
         result = RunResult(0, 0.0)
         start = time.perf_counter()
-        for _ in range(ticks):
-            self._tick(result)
+        for i in range(ticks):
+            self._tick(result, last=i == ticks - 1)
         if self.master is not None:
             self.master.stop(self.plant.t_ns)
         result.wall_s = time.perf_counter() - start

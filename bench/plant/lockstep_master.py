@@ -37,7 +37,7 @@ class LockstepStats:
     ticks: int = 0
     master_ns: int = 0  # from all acks of one tick to the TICK of the next: the plant's own work
     send_ns: int = 0  # sending the TICKs
-    ack_ns: dict[str, int] = field(default_factory=dict)  # per follower: from the first TICK sent to its ACK
+    ack_ns: dict[str, int] = field(default_factory=dict)  # per follower: from its TICK to its ACK
 
     def per_tick_us(self) -> dict:
         n = max(1, self.ticks)
@@ -50,18 +50,28 @@ class LockstepStats:
 
 
 class LockstepMaster:
-    """Listens on ``path``; ``wait_for_followers()``, then one ``tick(k, t_ns)`` per tick, then ``stop()``."""
+    """Listens on ``path``; ``wait_for_followers()``, then one ``tick(k, t_ns)`` per tick, then ``stop()``.
 
-    def __init__(self, path: str, followers: Iterable[str], timeout_s: float = 60.0) -> None:
+    ``early`` followers need nothing of the plant but the CAN frames (the host, the logger): tick k+1 of theirs
+    depends only on what was sent up to tick k, so they get TICK k+1 as soon as every ACK of tick k is in
+    (``tick(k, t_ns, next_t_ns)``) and work while the plant steps; the others get it when the plant has written
+    the sensors of t_{k+1}. The TICK is the same for all, so every follower sees the same run.
+    """
+
+    def __init__(self, path: str, followers: Iterable[str], timeout_s: float = 60.0, early: Iterable[str] = ()) -> None:
         self.path = path
         self.expected = set(followers)
+        self.early = set(early)
+        if not self.early <= self.expected:
+            raise ValueError(f"early followers {sorted(self.early - self.expected)} are not followers")
         self.timeout_s = timeout_s
         self.peers: dict[str, bytes] = {}
+        self._early_tick: tuple[int, int] | None = None  # (k, t_ns) the early followers already have
         self._conns: dict[str, socket.socket] = {}
         self._readers: dict[str, MessageReader] = {}
         self._selector = selectors.DefaultSelector()
         self.stats = LockstepStats()
-        self._sent_ns = 0
+        self._sent_ns: dict[str, int] = {}
         self._acked_ns = 0
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._listener.bind(path)
@@ -94,50 +104,69 @@ class LockstepMaster:
             self._readers[name] = MessageReader(conn)
             self._selector.register(conn, selectors.EVENT_READ, name)
 
-    def tick(self, k: int, t_ns: int) -> dict[str, bytes]:
-        """Send TICK(k, t_ns, last acks) to every follower and block until all have acked; returns the acks."""
+    def tick(self, k: int, t_ns: int, next_t_ns: int | None = None) -> dict[str, bytes]:
+        """Send TICK(k, t_ns, last acks) to every follower and block until all have acked; returns the acks.
+        With ``next_t_ns`` (there is a tick k+1 at that time) the early followers get TICK k+1 right away."""
         self.send_tick(k, t_ns)
-        return self.collect_acks(k)
+        acks = self.collect_acks(k)
+        if next_t_ns is not None and self.early:
+            self._send(Tick(k + 1, next_t_ns, self.peers), [n for n in self._conns if n in self.early])
+            self._early_tick = (k + 1, next_t_ns)
+        return acks
 
     def send_tick(self, k: int, t_ns: int) -> None:
-        """The first half of :meth:`tick`: TICK(k, t_ns, last acks) to every follower."""
-        self._sent_ns = now = time.perf_counter_ns()
+        """The first half of :meth:`tick`: TICK(k, t_ns, last acks) to every follower that does not have it."""
+        now = time.perf_counter_ns()
         if self._acked_ns:
             self.stats.master_ns += now - self._acked_ns
-        body = encode_tick(Tick(k, t_ns, self.peers))
-        for name, conn in self._conns.items():
+        early, self._early_tick = self._early_tick, None
+        if early is not None and early != (k, t_ns):
+            raise LockstepError(f"tick {k} at {t_ns} ns, but the early followers got tick {early[0]} at {early[1]} ns")
+        self._send(Tick(k, t_ns, self.peers), [n for n in self._conns if early is None or n not in self.early])
+
+    def _send(self, tick: Tick, followers: list[str]) -> None:
+        start = time.perf_counter_ns()
+        body = encode_tick(tick)
+        for name in followers:
+            self._sent_ns[name] = time.perf_counter_ns()
             try:
-                send_message(conn, MessageType.TICK, body)
+                send_message(self._conns[name], MessageType.TICK, body)
             except OSError:
                 raise FollowerDisconnected(name) from None
-        self.stats.send_ns += time.perf_counter_ns() - now
+        self.stats.send_ns += time.perf_counter_ns() - start
 
     def collect_acks(self, k: int) -> dict[str, bytes]:
         """The second half of :meth:`tick`: block until every follower has acked tick ``k``; returns the acks."""
         acks: dict[str, bytes] = {}
+        for name, reader in self._readers.items():
+            if reader.buffered:  # a message that came with an earlier one (never one a follower may send)
+                self._take(name, k, acks)
         while len(acks) < len(self._conns):
             events = self._selector.select(self.timeout_s)
             if not events:
                 late = sorted(set(self._conns) - set(acks))
                 raise LockstepError(f"no ACK for tick {k} within {self.timeout_s} s from {', '.join(late)}")
             for key, _ in events:
-                name = key.data
-                try:
-                    msg = self._readers[name].next()
-                except OSError:
-                    msg = None
-                if msg is None:
-                    raise FollowerDisconnected(name)
-                kind, body = msg
-                acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
-                if acked != k or name in acks:
-                    raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
-                acks[name] = payload
-                self.stats.ack_ns[name] = self.stats.ack_ns.get(name, 0) + time.perf_counter_ns() - self._sent_ns
+                self._take(key.data, k, acks)
         self._acked_ns = time.perf_counter_ns()
         self.stats.ticks += 1
         self.peers = acks
         return acks
+
+    def _take(self, name: str, k: int, acks: dict[str, bytes]) -> None:
+        """Read the next message of follower ``name``: its ACK of tick ``k``, or a protocol error."""
+        try:
+            msg = self._readers[name].next()
+        except OSError:
+            msg = None
+        if msg is None:
+            raise FollowerDisconnected(name)
+        kind, body = msg
+        acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
+        if acked != k or name in acks:
+            raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
+        acks[name] = payload
+        self.stats.ack_ns[name] = self.stats.ack_ns.get(name, 0) + time.perf_counter_ns() - self._sent_ns[name]
 
     def stop(self, t_ns: int = 0) -> None:
         """Tell every follower the run is over at ``t_ns`` (followers already gone are ignored). STOP carries the

@@ -28,6 +28,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--socket", help="lockstep master's Unix socket path (lockstep clock)")
     ap.add_argument("--follower", action="append", default=[], help="a lockstep follower to wait for (repeat)")
+    ap.add_argument(
+        "--early-follower",
+        action="append",
+        default=[],
+        help="a follower that reads no plant state (host, logger): tick k+1 while the plant steps (repeat)",
+    )
     ap.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--region-prefix", default=f"johnnie_{os.getpid()}", help="shared-memory name prefix")
@@ -79,7 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with PlantWiring(args.region_prefix) as wiring:
         try:
             if args.clock == "lockstep" and args.socket:
-                master = LockstepMaster(args.socket, args.follower)
+                master = LockstepMaster(args.socket, args.follower, early=args.early_follower)
                 master.wait_for_followers()
             runner = PlantRunner(
                 plant,
