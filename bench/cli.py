@@ -84,7 +84,7 @@ def _deadline_share(result) -> float:
 
 def _run(args: argparse.Namespace) -> int:
     from bench import scenario as scenarios
-    from bench.run import BenchRun, RunOptions
+    from bench.run import BenchError, BenchRun, RunOptions
     from bench.run_report import print_outcome, progress_bar
 
     scenario = scenarios.load(args.scenario)
@@ -96,7 +96,11 @@ def _run(args: argparse.Namespace) -> int:
     )
     print(f"run {scenario.name}: {options.clock}, {options.duration:g} s, seed {options.run_seed}, on {transport}")
     with progress_bar(options.duration, enabled=not args.quiet) as on_progress:
-        outcome = BenchRun(options, on_progress).execute()
+        try:
+            outcome = BenchRun(options, on_progress).execute()
+        except BenchError as exc:
+            print(f"johnnie-bench run: {exc}", file=sys.stderr)
+            return EXIT_FAILED
     print_outcome(outcome, out)
     return EXIT_OK if outcome.passed else EXIT_FAILED
 

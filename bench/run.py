@@ -245,7 +245,7 @@ class BenchRun:
             group.start(group.add(follower_name(board_group), self._board_argv(board_group), workdir))
         group.start(group.add("host", self._host_argv(), workdir))
 
-    def _wait_for(self, path: Path, child: Child, what: str, timeout_s: float = 30.0) -> None:
+    def _wait_for(self, path: Path, child: Child, what: str, timeout_s: float = 300.0) -> None:
         deadline = time.monotonic() + timeout_s
         while not path.exists():
             if child.returncode is not None:

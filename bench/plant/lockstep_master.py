@@ -49,6 +49,9 @@ class LockstepStats:
         }
 
 
+REGISTER_TIMEOUT_S = 300.0
+
+
 class LockstepMaster:
     """Listens on ``path``; ``wait_for_followers()``, then one ``tick(k, t_ns)`` per tick, then ``stop()``.
 
@@ -78,8 +81,9 @@ class LockstepMaster:
         self._listener.listen(len(self.expected) + 4)
 
     def wait_for_followers(self) -> None:
-        """Block until every expected follower has connected and registered."""
-        deadline = time.monotonic() + self.timeout_s
+        """Block until every expected follower has connected and registered (within ``REGISTER_TIMEOUT_S``: a
+        follower's start-up — Python, numpy, MuJoCo — takes a minute under software emulation, the VM lane)."""
+        deadline = time.monotonic() + REGISTER_TIMEOUT_S
         while set(self._conns) != self.expected:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
