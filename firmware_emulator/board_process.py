@@ -28,7 +28,7 @@ import sys
 import time
 from collections import defaultdict
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import can
@@ -42,7 +42,7 @@ from canbus.protocol import BoardState, ErrorCode
 from canbus.telemetry import TelemetrySender
 from canbus.transport import TransportError, default_spec, open_bus, receive, send
 from firmware_emulator.bench_top import BenchTopDrives
-from firmware_emulator.board import SAMPLE_PERIOD_NS, Board, BoardReport
+from firmware_emulator.board import SAMPLE_PERIOD_NS, Board, BoardConfig, BoardReport
 from firmware_emulator.wiring import BoardSensors, BoardWiring, region_name
 
 LOG_TOPIC = "/log"
@@ -89,6 +89,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--plant", choices=("wiring", "none"), help="default: wiring with --wiring-prefix")
     parser.add_argument("--telemetry", help="the logger's telemetry socket")
     parser.add_argument("--duration", type=float, help="realtime: seconds to run (default: until SIGTERM)")
+    parser.add_argument(
+        "--watchdog-cycles",
+        type=int,
+        help="setpoint cycles without a setpoint before the safe state (default 5; more beside a slow host)",
+    )
     args = parser.parse_args(argv)
     args.boards = list(dict.fromkeys(args.names + args.board))
     if not args.boards:
@@ -129,6 +134,12 @@ def _report_text(report: BoardReport) -> tuple[int, str]:
 class BoardProcess:
     """The boards of one process, their wires and their buses."""
 
+    def _board_config(self) -> BoardConfig:
+        config = BoardConfig()
+        if self.args.watchdog_cycles:
+            config = replace(config, firmware=replace(config.firmware, watchdog_cycles=self.args.watchdog_cycles))
+        return config
+
     def __init__(self, args: argparse.Namespace, matrix: CommunicationMatrix) -> None:
         self.args = args
         self.matrix = matrix
@@ -152,7 +163,7 @@ class BoardProcess:
                 wires = BoardWiring.attach(region_name(self.args.wiring_prefix, name), name)
             else:
                 wires = BenchTopDrives(name)
-            self.hosted.append(HostedBoard(Board(self.matrix, name), wires))
+            self.hosted.append(HostedBoard(Board(self.matrix, name, self._board_config()), wires))
         for bus in dict.fromkeys(h.board.info.bus for h in self.hosted):
             self.buses[bus] = open_bus(self.spec, self.matrix.buses[bus].index, node=self.name)
 

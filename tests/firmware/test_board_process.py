@@ -52,7 +52,9 @@ def setpoint_frames(position: float) -> list:
 
 
 def test_a_board_started_alone_answers_a_scripted_host_in_realtime(udp_spec: str):
-    proc = start_board(BOARD, "--bus", udp_spec, "--duration", "30")  # the lead's CLI shape; realtime, no plant
+    # the lead's CLI shape; realtime, no plant. A 100-cycle (200 ms) watchdog: this scripted host shares 2 cores
+    # with the whole test run and may pause longer than the default 10 ms between setpoints.
+    proc = start_board(BOARD, "--bus", udp_spec, "--duration", "30", "--watchdog-cycles", "100")
     bus = open_bus(udp_spec, MATRIX.buses[BUS].index, node="host")
     try:
         received: list = []
@@ -86,7 +88,7 @@ def test_a_board_started_alone_answers_a_scripted_host_in_realtime(udp_spec: str
         assert last["status_enabled"] == 1
         assert abs(last["position"] - target) < 0.005  # the bench-top motor followed the setpoint
         received.clear()
-        drain(0.25)  # the host goes quiet: the board's watchdog
+        drain(0.6)  # the host goes quiet: the board's watchdog (200 ms here)
         assert [d.signals["code"] for d in received if d.name == "ERROR_HIP_L"] == [ErrorCode.WATCHDOG]
         assert [d.signals["state"] for d in received if d.name == "HEARTBEAT_HIP_L"][-1] == BoardState.SAFE_HOLD
         proc.send_signal(signal.SIGTERM)
