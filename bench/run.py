@@ -123,6 +123,8 @@ class BenchRun:
             argv.append("--no-gear-friction")
         if "knee" in s.plant:
             argv += ["--knee", str(s.plant["knee"])]
+        if s.plant.get("terrain"):
+            argv += ["--terrain", json.dumps(s.plant["terrain"])]
         for push in s.pushes:
             argv += ["--push", ",".join(str(v) for v in (push.start_s, push.duration_s, *push.force, push.body))]
         return argv

@@ -19,6 +19,7 @@ from bench.plant.lockstep_master import LockstepMaster
 from bench.plant.plant import TICK_NS, Plant, PlantConfig
 from bench.plant.sensors import SensorConfig
 from bench.plant.telemetry import PlantReporter
+from bench.plant.terrain import TerrainBox
 from canbus.telemetry import TelemetrySender
 from firmware_emulator.wiring import JOINT_NAMES
 
@@ -40,6 +41,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--ideal-sensors", action="store_true", help="no sensor noise and no gyro bias")
     ap.add_argument("--pd-hold", action="store_true", help="hold the standing pose by joint PD (no boards)")
     ap.add_argument("--knee", type=float, default=0.4, help="knee angle of the standing start [rad]")
+    ap.add_argument("--terrain", default="[]", help="boxes on the floor as JSON: [{x_min, x_max, height, ...}]")
     ap.add_argument("--record", help="write the trajectory (npz) for the renderer here")
     ap.add_argument("--record-every", type=int, default=83, help="ticks between recorded states (33 ms)")
     ap.add_argument("--telemetry", help="the logger's telemetry socket: ground truth and clock")
@@ -74,7 +76,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("--follower needs --socket", file=sys.stderr)
         return 2
     sensors = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
-    plant = Plant(PlantConfig(seed=args.seed, sensors=sensors))
+    terrain = tuple(TerrainBox(**box) for box in json.loads(args.terrain))
+    plant = Plant(PlantConfig(seed=args.seed, sensors=sensors, terrain=terrain))
     hold = plant.reset_standing(args.knee)
     apply_pushes(plant, args.push)
     if args.no_gear_friction:
