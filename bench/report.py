@@ -59,7 +59,7 @@ def write_report(log: BenchLogReader, out_dir: Path) -> Report:
         topics[m.topic].append(m)
     frames = logged_deliveries(log)
     plots = (
-        ("COG and ZMP", "cog_zmp.png", lambda p: _cog_zmp(log, topics["/ground_truth"], p)),
+        ("COG and ZMP", "cog_zmp.png", lambda p: _cog_zmp(log, topics["/ground_truth"], topics["/host/reference"], p)),
         ("Joint tracking", "joints.png", lambda p: _joints(topics, matrix, p)),
         ("Ankle torques and their eq. 4 limits", "ankle_torques.png", lambda p: _ankle_torques(topics, p)),
         ("Bus load", "bus_load.png", lambda p: _bus_load(frames, matrix, p)),
@@ -86,7 +86,9 @@ def _save(fig, path: Path) -> bool:
     return True
 
 
-def _cog_zmp(log: BenchLogReader, truth: list, path: Path) -> bool:
+def _cog_zmp(log: BenchLogReader, truth: list, reference: list, path: Path) -> bool:
+    """Ground-truth COG and ZMP against the host's references (``/host/reference``, where the controller has
+    them), and the support polygons."""
     if not truth:
         return False
     t = np.array([m.log_time_ns for m in truth]) / 1e9
@@ -96,7 +98,16 @@ def _cog_zmp(log: BenchLogReader, truth: list, path: Path) -> bool:
     for k, axis in enumerate("xy"):
         ax_t.plot(t, com[:, k], label=f"COG {axis}")
         ax_t.plot(t, zmp[:, k], "--", label=f"ZMP {axis}")
-    ax_t.set(xlabel="t [s]", ylabel="[m]", title="COG (ground projection) and ZMP, ground truth")
+    if reference:
+        t_ref = np.array([m.log_time_ns for m in reference]) / 1e9
+        cog_ref = np.array([m.data["cog"][:2] for m in reference])
+        zmp_ref = np.array([m.data["zmp"] for m in reference])
+        for k, axis in enumerate("xy"):
+            ax_t.plot(t_ref, cog_ref[:, k], ":", color="black", linewidth=0.8, label=f"COG {axis} reference")
+            ax_t.plot(t_ref, zmp_ref[:, k], ":", color="grey", linewidth=0.8, label=f"ZMP {axis} reference")
+        ax_xy.plot(cog_ref[:, 0], cog_ref[:, 1], ":", color="black", label="COG reference")
+        ax_xy.plot(zmp_ref[:, 0], zmp_ref[:, 1], ":", color="grey", label="ZMP reference")
+    ax_t.set(xlabel="t [s]", ylabel="[m]", title="COG (ground projection) and ZMP: ground truth and references")
     ax_t.legend(fontsize=8)
     for polygon in _support_polygons(log, truth):
         ax_xy.fill(polygon[:, 0], polygon[:, 1], alpha=0.08, color="tab:green", edgecolor="tab:green")

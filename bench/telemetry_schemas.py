@@ -38,6 +38,19 @@ SCHEMAS: dict[str, dict] = {
         },
         "required": ["tick", "t_ns", "wall_ns"],
     },
+    "/host/reference": {
+        "type": "object",
+        "title": "johnnie.HostReference",
+        "description": "the host controller's references of a cycle (section III-B), the host's own frame",
+        "properties": {
+            "cog": _VEC3,
+            "zmp": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
+            "left_foot": _VEC3,
+            "right_foot": _VEC3,
+            "support": {"enum": ["DOUBLE", "LEFT", "RIGHT"]},
+        },
+        "required": ["cog", "zmp", "left_foot", "right_foot", "support"],
+    },
     "/ground_truth": {
         "type": "object",
         "title": "johnnie.GroundTruth",

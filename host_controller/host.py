@@ -95,6 +95,7 @@ class CycleReport:
     compute_ns: int = 0
     stale: list[str] = field(default_factory=list)
     late_frames: int = 0
+    reference: dict | None = None  # the controller's references of this cycle (COG, ZMP, feet), if it has them
 
 
 class Host:
@@ -214,6 +215,7 @@ class Host:
         setpoints = self.controller.setpoints(t_ns, self.robot) if self.state is not HostState.ENABLING else None
         frames = self._setpoint_frames(setpoints)
         report.compute_ns = time.perf_counter_ns() - started
+        report.reference = getattr(self.controller, "reference_record", lambda: None)()
         if self.timing.modeled_compute_ns:
             self._pending_setpoints = (t_ns + self.timing.modeled_compute_ns, frames)
             return out

@@ -40,7 +40,10 @@ def make_controller(name: str, gait: dict) -> Controller:
 def publish(host: Host, telemetry: TelemetrySender) -> None:
     """Send and forget what the host recorded since the last call."""
     for report in host.reports:
+        if report.reference is not None:
+            telemetry.send("/host/reference", report.t_ns, report.reference)
         record = asdict(report)
+        del record["reference"]
         record["state"] = report.state.name
         record["stale_count"] = len(report.stale)
         telemetry.send("/timing/host", report.t_ns, record)

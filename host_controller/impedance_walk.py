@@ -18,7 +18,7 @@ from canbus.protocol import ControlMode
 from host_controller.ankle_impedance import AnkleImpedanceController
 from host_controller.gait_parameters import GaitParameters
 from host_controller.host import JointSetpoints
-from host_controller.impedance_gains import CascadeGains, PendulumModel, design_cascade_gains
+from host_controller.impedance_gains import CascadeGains, DesiredPoles, PendulumModel, design_cascade_gains
 from host_controller.inverse_dynamics import InverseDynamics
 from host_controller.inverse_kinematics import IkSolution, InverseKinematics
 from host_controller.quintic import BoundaryState, Quintic
@@ -29,6 +29,10 @@ from host_controller.robot_state import RobotState
 # Rotational contact stiffness C_F [N·m/rad] of the feet (the plant model's sole pads, eq. 15): about x (roll)
 # and y (pitch). The host's own model of the robot; see bench/plant/johnnie.xml's header for the derivation.
 CONTACT_STIFFNESS = {"roll": 34_560.0, "pitch": 138_240.0}
+# Placed poles per direction (impedance_gains.DesiredPoles): posture 1.5 Hz, ζ 0.7 in both; the torque loop
+# near the body's rocking on the contact (5 Hz lateral, 10 Hz sagittal), 12 Hz ζ 0.5 / 15 Hz ζ 0.3 — the
+# slowest torque pairs for which a restoring solution exists.
+DESIRED_POLES = {"roll": DesiredPoles(1.5, 0.7, 12.0, 0.5), "pitch": DesiredPoles(1.5, 0.7, 15.0, 0.3)}
 _INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 _FEET = {"l": SupportPhase.LEFT, "r": SupportPhase.RIGHT}
 
@@ -62,7 +66,10 @@ class ImpedanceWalkController:
         self.reference = ReferenceGenerator(gait)
         mass = self.ik.robot.mass
         self.gains = {
-            axis: design_cascade_gains(PendulumModel.from_mass(mass, gait.z_cog, stiffness))
+            axis: design_cascade_gains(
+                PendulumModel.from_mass(mass, gait.z_cog, stiffness, include_gravity=True),
+                desired=DESIRED_POLES[axis],
+            )
             for axis, stiffness in CONTACT_STIFFNESS.items()
         }
         lengths = {"roll": gait.foot.width_y, "pitch": gait.foot.length_x}  # eq. 4: T_x by l_y, T_y by l_x
@@ -91,6 +98,19 @@ class ImpedanceWalkController:
     def finished(self) -> bool:
         return False  # the host keeps standing after the gait; see `gait_done`
 
+    def reference_record(self) -> dict | None:
+        """The last cycle's references for the log (``/host/reference``): COG, ZMP, feet, support phase."""
+        ref = getattr(self, "last_reference", None)
+        if ref is None:
+            return None
+        return {
+            "cog": [float(v) for v in ref.cog_position],
+            "zmp": [float(v) for v in ref.zmp],
+            "left_foot": [float(v) for v in ref.left_foot.position],
+            "right_foot": [float(v) for v in ref.right_foot.position],
+            "support": ref.support.name,
+        }
+
     def gait_done(self, t_ns: int) -> bool:
         return (t_ns - self._t0_ns) / 1e9 > self.settle_s + self.reference.end_time
 
@@ -104,11 +124,12 @@ class ImpedanceWalkController:
             tau = ramp * self.stand_tau if self.feed_forward else np.zeros_like(q)
             return JointSetpoints(q, qd, tau, self.mode)
         ref = self.reference.sample(min(t - self.settle_s, self.reference.end_time))
+        self.last_reference = ref
         solution = self.ik.solve_reference(ref, dt=self.cycle_s)
         q, qd = solution.q.copy(), solution.qd.copy()
         tau = self._feed_forward(solution, ref) if self.feed_forward else np.zeros_like(q)
         if self.impedance:
-            self._adapt(q, ref.support, state)
+            self._adapt(q, ref, state)
         return JointSetpoints(q, qd, tau, self.mode)
 
     def _feed_forward(self, solution: IkSolution, ref: ReferenceState) -> np.ndarray:
@@ -120,23 +141,27 @@ class ImpedanceWalkController:
         right = ref.support in (SupportPhase.RIGHT, SupportPhase.DOUBLE)
         return self.dynamics.torques(solution.qpos, qvel, qacc, left, right)
 
-    def _adapt(self, q: np.ndarray, support: SupportPhase, state: RobotState) -> None:
-        """Fig. 10 on every loaded support foot: ankle roll from the lateral, ankle pitch from the sagittal loop."""
+    def _adapt(self, q: np.ndarray, ref: ReferenceState, state: RobotState) -> None:
+        """Fig. 10 on every loaded support foot: ankle roll from the lateral, ankle pitch from the sagittal loop.
+
+        The torque deviation is taken from the planned torque of the reference ZMP (single support; zero in
+        double support, where the ZMP moves by the load share between the feet)."""
         roll, pitch = state.orientation[0], state.orientation[1]
         rate_x, rate_y = state.rate[0], state.rate[1]
         for foot, phase in _FEET.items():
             wrench = state.feet[foot]
-            supporting = support in (phase, SupportPhase.DOUBLE) and wrench.loaded
-            for axis, (angle, rate, torque) in {
-                "roll": (roll, rate_x, wrench.torque[0]),
-                "pitch": (pitch, rate_y, wrench.torque[1]),
+            supporting = ref.support in (phase, SupportPhase.DOUBLE) and wrench.loaded
+            planned = _planned_torque(ref, foot, wrench.fz) if ref.support is phase else (0.0, 0.0)
+            for axis, (angle, rate, torque, reference) in {
+                "roll": (roll, rate_x, wrench.torque[0], planned[0]),
+                "pitch": (pitch, rate_y, wrench.torque[1], planned[1]),
             }.items():
                 controller = self.ankles[(foot, axis)]
                 if not supporting:
                     controller.reset()
                     self.adaptation[(foot, axis)] = 0.0
                     continue
-                delta = controller.update(angle, rate, torque, wrench.fz, self.cycle_s)
+                delta = controller.update(angle, rate, torque, wrench.fz, self.cycle_s, reference)
                 self.adaptation[(foot, axis)] = delta
                 q[_INDEX[f"ankle_{axis}_{foot}"]] += delta
 
@@ -144,3 +169,13 @@ class ImpedanceWalkController:
     def gain_table(gains: dict[str, CascadeGains]) -> dict[str, dict[str, float]]:
         names = ("k1", "k2", "k4", "k5", "k6", "k7")
         return {axis: {k: float(getattr(g, k)) for k in names} for axis, g in gains.items()}
+
+
+def _planned_torque(ref: ReferenceState, foot: str, normal_force: float) -> tuple[float, float]:
+    """(T_x, T_y) about the sole centre in the sole frame [N·m] that put the foot's ZMP at the reference ZMP:
+    T_x = r_y·F_z, T_y = −r_x·F_z for the ZMP offset r from the sole centre."""
+    sole = ref.left_foot if foot == "l" else ref.right_foot
+    offset = ref.zmp - sole.position[:2]
+    c, s = np.cos(sole.yaw), np.sin(sole.yaw)
+    r_x, r_y = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]
+    return float(r_y * normal_force), float(-r_x * normal_force)
