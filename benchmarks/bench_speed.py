@@ -198,7 +198,7 @@ def bench_one(name: str, duration: float | None, boards_per_process: int, port: 
         dict(sampler.cpu),
         loop,
         clock.busy[1] - clock.busy[0] - sum(loop.values()),
-        (run.plant_summary or {}).get("lockstep"),
+        (getattr(run, "plant_summary", None) or {}).get("lockstep"),
     )
 
 
