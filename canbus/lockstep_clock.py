@@ -170,7 +170,9 @@ class LockstepClock:
     Usage: ``while (tick := clock.wait_tick()) is not None: work(tick.t_ns); clock.ack(payload)``.
     """
 
-    def __init__(self, path: str, name: str, connect_timeout_s: float = 10.0) -> None:
+    def __init__(self, path: str, name: str, connect_timeout_s: float = 300.0) -> None:
+        """``connect_timeout_s``: how long to wait for the master to listen (the logger starts before the plant,
+        whose start-up takes minutes under software emulation)."""
         self.name = name
         self.final: Tick | None = None  # the STOP's end time and last peers
         self._pending: int | None = None
