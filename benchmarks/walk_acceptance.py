@@ -74,7 +74,6 @@ def run(name: str, ideal: bool = False) -> Result:
     if ideal or not sc.plant.get("gear_friction", True):
         for joint in JOINT_NAMES:
             plant.set_gear_friction(joint, GearFriction(0.0, 0.0))
-    plant.run(25, bench.crane.hold)  # the contacts settle on the crane before the first sample (IMU not in free fall)
     for p in sc.pushes:
         plant.push(p.body, p.force, round(p.duration_s * 1e9), round(p.start_s * 1e9))
     min_height = sc.passing.get("min_base_height", 0.6)

@@ -7,8 +7,8 @@ import pytest
 from bench.plant.plant import JOINT_INDEX, Plant, PlantConfig
 from bench.plant.sensors import SensorConfig
 from host_controller.ankle_impedance import AnkleImpedanceController
-from host_controller.impedance_gains import PendulumModel, design_cascade_gains
-from host_controller.impedance_walk import CONTACT_STIFFNESS
+from host_controller.gait_parameters import GaitParameters
+from host_controller.impedance_walk import ImpedanceWalkController
 
 KNEE = 0.98
 AXES = {"pitch": 1, "roll": 0}  # torque component: T_y for the sagittal, T_x for the lateral direction
@@ -59,15 +59,15 @@ def test_ankle_adaptation_and_lean_load_the_sole_as_the_design_assumes(standing,
 def test_cascade_answers_a_lean_with_a_restoring_torque_and_foot_angle(axis: str) -> None:
     """A forward / rightward lean (φ_m > 0) asks for a more negative ground torque (ZMP toward the lean), and
     the ankle adaptation that follows from the unmet demand is toe-down / positive roll (φ_c > 0), the direction
-    that produces it on the plant (previous test). It is the integral K7 that sets that direction: the placed
-    K6 > 0 is a positive feedback of loop gain C_F·K6 < 1 (about 0.55 sagittal, 0.12 lateral), so the first
-    response is small and opposite, and the integral takes over within about K6/|K7| (1.2 s, 0.17 s)."""
-    gains = design_cascade_gains(PendulumModel.from_mass(40.0, 0.93, CONTACT_STIFFNESS[axis]))
+    that produces it on the plant (previous test) — from the first cycle on (K6 < 0), growing with the
+    integral (K7 < 0)."""
+    gains = ImpedanceWalkController(GaitParameters(n_steps=2)).gains[axis]
     controller = AnkleImpedanceController(gains, 0.24 if axis == "pitch" else 0.12)
-    assert 0.0 < CONTACT_STIFFNESS[axis] * gains.k6 < 1.0 and gains.k7 < 0.0
-    phi = 0.0
-    for _ in range(1500):  # 3 s of a constant lean below the eq. 4 limit, the foot torque not following
-        phi = controller.update(1e-4, 0.0, 0.0, 400.0, 0.002)
+    first = controller.update(1e-3, 0.0, 0.0, 400.0, 0.002)
+    assert first > 0.0
+    phi = first
+    for _ in range(100):  # 0.2 s of a constant lean below the eq. 4 limit, the foot torque not following
+        phi = controller.update(1e-3, 0.0, 0.0, 400.0, 0.002)
     assert controller.desired_torque < 0.0 and not controller.torque_limited
     assert controller.integral > 0.0
-    assert phi > 0.0
+    assert phi > first
