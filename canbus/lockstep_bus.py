@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import struct
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Protocol
 
 import can
@@ -103,7 +103,16 @@ class LockstepBuses:
         if self.listen_only:
             raise LockstepError(f"{self.node} only listens: it cannot send {frame}")
         port = self.ports[frame.bus]
-        frame = replace(frame, timestamp_ns=self.now_ns, sender=frame.sender or self.node)
+        frame = Frame(  # dataclasses.replace, without its per-call introspection
+            frame.bus,
+            frame.arbitration_id,
+            frame.data,
+            self.now_ns,
+            frame.is_extended_id,
+            frame.is_fd,
+            frame.bitrate_switch,
+            frame.sender or self.node,
+        )
         send(port.bus, frame)
         self.models[frame.bus].enqueue(frame, self.now_ns)
         self._sent[port.index] += 1
