@@ -10,6 +10,10 @@ python-can's bus delivers a sender's own datagrams back to it (multicast loopbac
 tag in the packed ``channel`` field and drops received frames that carry its own tag, so it behaves like
 SocketCAN with ``receive_own_messages=False``; the tag's first part is the sending node's name, which the bench
 uses to log the sender.
+
+The bench sends and receives through :meth:`HostLocalUdpBus.send_frame` and :meth:`HostLocalUdpBus.receive_frame`:
+the very datagrams of python-can's ``udp_multicast`` format (any python-can listener reads them), built from and
+parsed into :class:`canbus.frame.Frame` directly, without a ``can.Message`` and a ``select`` per frame.
 """
 
 from __future__ import annotations
