@@ -14,6 +14,8 @@ Python library exposes the CAN 2.0 bit layout.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 STUFFED_HEADER_BITS = {False: 34, True: 54}  # g of Davis et al., by is_extended_id
 UNSTUFFED_TRAILER_BITS = 13
 _CRC15_POLY = 0x4599
@@ -66,8 +68,12 @@ def stuff_bit_count(bits: list[int]) -> int:
     return count
 
 
+@lru_cache(maxsize=65536)
 def exact_bits(arbitration_id: int, data: bytes, extended: bool = False) -> int:
-    """Length in bits of this exact data frame on the wire, interframe space included."""
+    """Length in bits of this exact data frame on the wire, interframe space included.
+
+    Cached: every node's bus model asks for every frame, and most frames repeat (the bench's profile found this
+    the largest cost of a lockstep tick)."""
     region = stuffed_region(arbitration_id, data, extended)
     return len(region) + stuff_bit_count(region) + UNSTUFFED_TRAILER_BITS
 
