@@ -76,6 +76,7 @@ def main(out: Path) -> int:
         check(False, "candump.log and lockstep.mcap exist")
         return 1
     dumped, logged = candump_frames(out / "candump.log"), log_frames(out / "lockstep.mcap")
+    check(len(logged) == 5 and all(logged.values()), f"the MCAP log has frames on all five buses ({sorted(logged)})")
     for bus in sorted(set(dumped) | set(logged)):
         a, b = dumped.get(bus, []), logged.get(bus, [])
         check(Counter(a) == Counter(b), f"{bus}: candump {len(a)} frames, MCAP {len(b)}: the same frames")

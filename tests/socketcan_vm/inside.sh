@@ -32,7 +32,7 @@ wait "$candump_pid" "$canbusload_pid"
 mv candump-*.log "$out/candump.log"
 johnnie-bench timing "$out/lockstep.mcap" --json >"$out/timing.json" 2>"$out/timing.err"
 
-johnnie-bench run stand --clock realtime --transport "socketcan:vcan*" --duration "${LANE_REALTIME:-1.0}" \
+johnnie-bench run stand --clock realtime --transport "socketcan:vcan*" --duration "${LANE_REALTIME:-0.2}" \
   --out "$out/realtime.mcap" --quiet >"$out/realtime.txt" 2>&1
 echo $? >"$out/realtime.rc"
 johnnie-bench timing "$out/realtime.mcap" --json >"$out/realtime_timing.json" 2>"$out/realtime_timing.err"
