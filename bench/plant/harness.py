@@ -16,6 +16,7 @@ from bench.plant.crane import StartCrane
 from bench.plant.lockstep_master import LockstepMaster
 from bench.plant.plant import TICK_NS, PDHold, Plant, SensorReadings
 from bench.plant.trajectory import Trajectory
+from canbus.lockstep_bus import unpack_counts
 from firmware_emulator.wiring import BOARD_NAMES, BoardCommands, BoardWiring, region_name
 
 
@@ -57,6 +58,7 @@ class RunResult:
     wall_s: float
     late_ticks: int = 0
     trajectory: Trajectory = field(default_factory=Trajectory)
+    frames_announced: list[int] = field(default_factory=list)  # per bus index: every frame every follower sent
 
 
 @dataclass
@@ -77,7 +79,11 @@ class PlantRunner:
         if self.wiring is not None:
             self.wiring.publish(readings)
         if self.master is not None:
-            self.master.tick(p.tick, p.t_ns, None if last else p.t_ns + TICK_NS)
+            acks = self.master.tick(p.tick, p.t_ns, None if last else p.t_ns + TICK_NS)
+            for payload in acks.values():
+                for bus, count in enumerate(unpack_counts(payload)):
+                    result.frames_announced.extend([0] * (bus + 1 - len(result.frames_announced)))
+                    result.frames_announced[bus] += count
         if self.hold is not None:
             p.set_commands(self.hold.torque(p.joint_positions(), p.joint_velocities()))
         elif self.wiring is not None:

@@ -117,5 +117,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     if master is not None:
         summary["lockstep"] = master.stats.per_tick_us()
+        summary["frames_sent"] = result.frames_announced  # per bus index, as the followers announced them
     print(json.dumps(summary))
     return 0

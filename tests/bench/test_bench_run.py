@@ -35,7 +35,8 @@ def _frames(path) -> dict[str, list[tuple]]:
 
 
 def test_a_short_stand_run_passes_and_its_log_is_complete_and_valid(tmp_path, udp_spec):
-    outcome = BenchRun(_options(tmp_path, udp_spec)).execute()
+    bench = BenchRun(_options(tmp_path, udp_spec))
+    outcome = bench.execute()
     assert outcome.passed, (outcome.died, outcome.failures)
     log = BenchLogReader(tmp_path / "run.mcap")
     schemas = {c.topic: json.loads(log.summary.schemas[c.schema_id].data) for c in log.summary.channels.values()}
@@ -51,6 +52,8 @@ def test_a_short_stand_run_passes_and_its_log_is_complete_and_valid(tmp_path, ud
     for bus in ("can0", "can1", "can2", "can3", "can4"):
         assert counts[f"/can/{bus}/SYNC"] == round(SHORT_S / 0.002)  # one SYNC per 2 ms host cycle, every bus
     assert counts["/ground_truth"] == round(SHORT_S / 0.002)
+    sent = bench.plant_summary["frames_sent"]  # what every node announced to the clock, per bus index
+    assert [counts[f"/can/can{i}/frames"] for i in range(5)] == sent  # the log holds every frame sent
     logged = log.metadata["frames_logged"]
     assert {bus: int(n) for bus, n in logged.items()} == {
         t.split("/")[2]: counts[t] for t in counts if t.endswith("/frames")
