@@ -92,7 +92,14 @@ def _run(args: argparse.Namespace) -> int:
     out = args.out or Path("out") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
     out.parent.mkdir(parents=True, exist_ok=True)
     options = RunOptions(
-        scenario, transport, out, args.clock or scenario.clock, args.duration, args.seed, args.boards_per_process
+        scenario,
+        transport,
+        out,
+        args.clock or scenario.clock,
+        args.duration,
+        args.seed,
+        args.boards_per_process,
+        viewer=args.viewer,
     )
     print(f"run {scenario.name}: {options.clock}, {options.duration:g} s, seed {options.run_seed}, on {transport}")
     with progress_bar(options.duration, enabled=not args.quiet) as on_progress:
@@ -330,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, help="MCAP log (default: out/<scenario>-<time>.mcap)")
     run.add_argument("--boards-per-process", type=int, default=1, help="host several boards per process")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--viewer", action="store_true", help="a live MuJoCo viewer window on the plant (desktop)")
     run.set_defaults(handler=_run)
 
     tim = sub.add_parser("timing", help="bus load, periods, latencies and host timing of a log; check budgets")

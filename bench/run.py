@@ -42,6 +42,7 @@ class RunOptions:
     seed: int | None = None
     boards_per_process: int = 1  # >1: host several boards in one process (faster on few cores)
     progress: bool = True
+    viewer: bool = False  # a live MuJoCo window on the plant (desktop)
 
     @property
     def duration(self) -> float:
@@ -123,6 +124,8 @@ class BenchRun:
             argv.append("--no-gear-friction")
         if "knee" in s.plant:
             argv += ["--knee", str(s.plant["knee"])]
+        if o.viewer:
+            argv.append("--viewer")
         if s.plant.get("terrain"):
             argv += ["--terrain", json.dumps(s.plant["terrain"])]
         for push in s.pushes:

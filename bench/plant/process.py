@@ -20,6 +20,7 @@ from bench.plant.plant import TICK_NS, Plant, PlantConfig
 from bench.plant.sensors import SensorConfig
 from bench.plant.telemetry import PlantReporter
 from bench.plant.terrain import TerrainBox
+from bench.plant.viewer import LiveViewer, ViewerError
 from canbus.telemetry import TelemetrySender
 from firmware_emulator.wiring import JOINT_NAMES
 
@@ -41,6 +42,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--ideal-sensors", action="store_true", help="no sensor noise and no gyro bias")
     ap.add_argument("--pd-hold", action="store_true", help="hold the standing pose by joint PD (no boards)")
     ap.add_argument("--knee", type=float, default=0.4, help="knee angle of the standing start [rad]")
+    ap.add_argument("--viewer", action="store_true", help="a live MuJoCo viewer window (needs a desktop)")
     ap.add_argument("--terrain", default="[]", help="boxes on the floor as JSON: [{x_min, x_max, height, ...}]")
     ap.add_argument("--record", help="write the trajectory (npz) for the renderer here")
     ap.add_argument("--record-every", type=int, default=83, help="ticks between recorded states (33 ms)")
@@ -82,6 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     apply_pushes(plant, args.push)
     if args.no_gear_friction:
         switch_off_gear_friction(plant)
+    try:
+        viewer = [LiveViewer(plant)] if args.viewer else []
+    except ViewerError as exc:
+        print(f"plant: {exc}", file=sys.stderr)
+        return 2
     telemetry = TelemetrySender(args.telemetry, blocking=args.clock == "lockstep")
     ticks = round(args.duration * 1e9 / TICK_NS)
     master = None
@@ -96,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 master,
                 hold if args.pd_hold else None,
                 record_every=args.record_every if args.record else 0,
-                observers=[PlantReporter(telemetry, args.progress)],
+                observers=[PlantReporter(telemetry, args.progress), *viewer],
                 crane=StartCrane(hold),
             )
             run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime

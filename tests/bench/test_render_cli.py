@@ -41,3 +41,14 @@ def test_render_rejects_an_unknown_video_format(tmp_path, capsys):
     _log_with_ground_truth(log, seconds=0.01)
     assert main(["render", str(log), "-o", str(tmp_path / "x.avi")]) == 2
     assert ".mp4 or .gif" in capsys.readouterr().err
+
+
+def test_the_live_viewer_needs_a_desktop_and_says_so(monkeypatch):
+    import pytest
+
+    from bench.plant.viewer import LiveViewer, ViewerError
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(ViewerError, match="needs a desktop"):
+        LiveViewer(Plant())
