@@ -9,9 +9,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bench.log_reader import BenchLogReader
+from bench.plant.plant import TICK_NS
+from bench.plant.telemetry import GROUND_TRUTH_EVERY
 from canbus.frame_length import exact_bits
 from canbus.matrix import CommunicationMatrix
 
+GROUND_TRUTH_PERIOD_S = GROUND_TRUTH_EVERY * TICK_NS / 1e9
 FELL_BELOW_M = 0.6  # pelvis height: standing is ~0.93 m
 STEADY_PART = (0.3, 0.7)  # share of the run used for the steady speed
 
@@ -60,10 +63,11 @@ class RunSummary:
 def summarize(log: BenchLogReader, wall_s: float, matrix: CommunicationMatrix | None = None) -> RunSummary:
     matrix = matrix or CommunicationMatrix.load()
     truth = [(m.log_time_ns, m.data["base_position"]) for m in log.messages(["/ground_truth"])]
-    duration = (truth[-1][0] / 1e9) if truth else 0.0
+    # ground truth comes every host cycle from t = 0 (virtual time) or from the wall-clock start (realtime)
+    duration = (truth[-1][0] - truth[0][0]) / 1e9 + GROUND_TRUTH_PERIOD_S if truth else 0.0
     summary = RunSummary(duration_s=duration, wall_s=wall_s)
     if truth:
-        t = np.array([s for s, _ in truth]) / 1e9
+        t = (np.array([s for s, _ in truth]) - truth[0][0]) / 1e9
         pos = np.array([p for _, p in truth])
         summary.distance_m = float(pos[-1, 0] - pos[0, 0])
         summary.lateral_drift_m = float(np.max(np.abs(pos[:, 1] - pos[0, 1])))

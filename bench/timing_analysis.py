@@ -100,17 +100,25 @@ def analyse_log(
         )
         for m in log.messages([t for t in log.topics if t.endswith("/frames")])
     ]
-    end = max((f.end_ns for f in frames), default=0)
-    report = TimingReport(duration_s=end / 1e9)
+    # virtual time starts at 0; a realtime log's times are wall-clock: measure from its first frame
+    origin = (
+        0
+        if log.metadata.get("bench", {}).get("clock", "lockstep") == "lockstep"
+        else min((f.queued_ns for f in frames), default=0)
+    )
+    end = max((f.end_ns for f in frames), default=origin)
+    report = TimingReport(duration_s=(end - origin) / 1e9)
     names = {(bus, m.frame_id): m for bus, info in matrix.buses.items() for m in info.db.messages}
-    _bus_loads(report, frames, matrix, window_ns)
+    _bus_loads(report, frames, matrix, window_ns, origin)
     _message_periods(report, frames, names)
     _latencies(report, frames, names)
     _host(report, log)
     return report
 
 
-def _bus_loads(report: TimingReport, frames: list[_Frame], matrix: CommunicationMatrix, window_ns: int) -> None:
+def _bus_loads(
+    report: TimingReport, frames: list[_Frame], matrix: CommunicationMatrix, window_ns: int, origin: int
+) -> None:
     by_bus: dict[str, list[_Frame]] = defaultdict(list)
     for f in frames:
         by_bus[f.bus].append(f)
@@ -118,7 +126,7 @@ def _bus_loads(report: TimingReport, frames: list[_Frame], matrix: Communication
         rate = matrix.buses[bus].bitrate
         exact = np.array([transmission_ns(exact_bits(f.frame_id, f.data, f.extended), rate) for f in items])
         worst = np.array([transmission_ns(worst_case_bits(len(f.data), f.extended), rate) for f in items])
-        ends = np.array([f.end_ns for f in items])
+        ends = np.array([f.end_ns for f in items]) - origin
         span = max(int(ends.max()), window_ns)
         timing = BusTiming(frames=len(items), mean_load=exact.sum() / span, mean_load_worst_case=worst.sum() / span)
         bins = (ends // window_ns).astype(int)

@@ -37,18 +37,21 @@ def make_controller(name: str, gait: dict) -> Controller:
     raise ValueError(f"unknown controller {name!r} (known: hold, impedance)")
 
 
-def publish(host: Host, telemetry: TelemetrySender) -> None:
-    """Send and forget what the host recorded since the last call."""
+def publish(host: Host, telemetry: TelemetrySender, epoch_ns: int = 0) -> None:
+    """Send and forget what the host recorded since the last call. ``epoch_ns``: added to the host's times for
+    the log (realtime: the wall-clock time of the host's t = 0, so that telemetry and the kernel's frame
+    timestamps share one time axis; lockstep: 0, virtual time)."""
     for report in host.reports:
         if report.reference is not None:
-            telemetry.send("/host/reference", report.t_ns, report.reference)
+            telemetry.send("/host/reference", epoch_ns + report.t_ns, report.reference)
         record = asdict(report)
         del record["reference"]
         record["state"] = report.state.name
         record["stale_count"] = len(report.stale)
-        telemetry.send("/timing/host", report.t_ns, record)
+        telemetry.send("/timing/host", epoch_ns + report.t_ns, record)
     host.reports.clear()
     for t_ns, text in host.events:
+        t_ns += epoch_ns
         stamp = {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
         record = {"timestamp": stamp, "level": LOG_INFO, "message": text, "name": "host", "file": "", "line": 0}
         telemetry.send("/log", t_ns, record)
@@ -71,6 +74,7 @@ def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry:
     stop = [False]
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
     start = time.monotonic_ns()
+    epoch = time.time_ns()
     for k in range(round(duration_s * 1e9 / TICK_NS)):
         if stop[0]:
             break
@@ -84,7 +88,7 @@ def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry:
                 deliveries.append(Delivery(frame, t_ns, t_ns, t_ns))
         for frame in host.tick(t_ns, deliveries):
             send(ports[host.matrix.buses[frame.bus].index].bus, frame)
-        publish(host, telemetry)
+        publish(host, telemetry, epoch)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -103,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 master,
                 hold if args.pd_hold else None,
                 record_every=args.record_every if args.record else 0,
-                observers=[PlantReporter(telemetry, args.progress), *viewer],
+                observers=[PlantReporter(telemetry, args.progress, realtime=args.clock == "realtime"), *viewer],
                 crane=StartCrane(hold),
             )
             run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime

@@ -42,18 +42,22 @@ def ground_truth_record(plant: Plant) -> dict:
 class PlantReporter:
     """A :class:`~bench.plant.harness.PlantRunner` observer: telemetry every host cycle, progress every 0.5 s."""
 
-    def __init__(self, telemetry: TelemetrySender, progress: bool = False) -> None:
+    def __init__(self, telemetry: TelemetrySender, progress: bool = False, realtime: bool = False) -> None:
+        """``realtime``: log times on the wall clock (epoch ns, the axis of the kernel's frame timestamps);
+        else the plant's virtual time."""
         self.telemetry = telemetry
         self.progress = progress
         self._start = time.monotonic_ns()
+        self._epoch_ns = time.time_ns() if realtime else 0
         self._last_progress = 0.0
 
     def __call__(self, plant: Plant) -> None:
         if plant.tick % GROUND_TRUTH_EVERY == 0:
             t_ns = plant.t_ns
-            self.telemetry.send("/ground_truth", t_ns, ground_truth_record(plant))
+            log_ns = self._epoch_ns + t_ns
+            self.telemetry.send("/ground_truth", log_ns, ground_truth_record(plant))
             wall_ns = time.monotonic_ns() - self._start
-            self.telemetry.send("/timing/plant", t_ns, {"tick": plant.tick, "t_ns": t_ns, "wall_ns": wall_ns})
+            self.telemetry.send("/timing/plant", log_ns, {"tick": plant.tick, "t_ns": t_ns, "wall_ns": wall_ns})
         if self.progress:
             now = time.monotonic()
             if now - self._last_progress >= 0.5:
