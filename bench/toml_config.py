@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -21,14 +22,24 @@ def load_toml(path: Path, schema: dict) -> tuple[dict, str]:
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file") from None
     try:
-        raw = tomllib.loads(text)
+        raw = tomllib.loads(text, parse_float=_finite_float)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{Path(path).name}: not valid TOML: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"{Path(path).name}: {exc}") from None
     error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(schema).iter_errors(raw))
     if error is not None:
         key = ".".join(str(p) for p in error.absolute_path) or "(top level)"
         raise ConfigError(f"{Path(path).name}: {key}: {error.message}")
     return raw, text
+
+
+def _finite_float(text: str) -> float:
+    """A TOML float that is a number: ``nan`` passes every JSON-schema bound, ``inf`` every unbounded one."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text!r} is not a finite number")
+    return value
 
 
 def number(minimum: float, maximum: float, description: str) -> dict:

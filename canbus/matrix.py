@@ -71,10 +71,16 @@ class CommunicationMatrix:
         cycles = set()
         for index, path in enumerate(paths):
             db = _load_dbc(Path(path))
-            name = _attribute(db, "DBName", path) or Path(path).stem
-            cycles.add(int(_attribute(db, "HostCycleTime", path)))
-            nodes = tuple(node.name for node in db.nodes)
-            buses[name] = BusInfo(name, index, Path(path), db, int(_attribute(db, "Baudrate", path)), nodes)
+            try:  # a valid DBC may still lack what the bench reads from it: its attributes, paired messages
+                name = _attribute(db, "DBName", path) or Path(path).stem
+                cycles.add(int(_attribute(db, "HostCycleTime", path)))
+                nodes = tuple(node.name for node in db.nodes)
+                bus = BusInfo(name, index, Path(path), db, int(_attribute(db, "Baudrate", path)), nodes)
+                _boards({name: bus}), _joints({name: bus})
+            except (KeyError, ValueError, TypeError, IndexError, AttributeError) as exc:
+                reason = (str(exc).splitlines() or [""])[0]
+                raise MatrixError(f"{path}: not a bench DBC: {type(exc).__name__} {reason}") from None
+            buses[name] = bus
         if len(cycles) != 1:
             raise MatrixError(f"the DBC files disagree on HostCycleTime: {sorted(cycles)} ms")
         matrix = cls(buses, cycles.pop() * MS)
