@@ -1,0 +1,259 @@
+"""Computed torque (section III-C): joint and foot torques from the host model's full dynamics, eq. 8–14.
+
+Equations of motion (eq. 8) of the host's own model (`robot_model`, never the plant's state), in MuJoCo's
+sign convention (h = qfrc_bias on the left, the paper has it on the right with the opposite sign):
+
+    M q̈ + h − h_passive = W1 f,    f = (λ joint torques (17), sole-hinge locks, support wrenches)
+
+The support wrench of each supporting foot (ground on foot, sole frame, about the sole centre) holds the
+support forces and T_z (λ_FR, mapped by W_F) and the foot torques T_x, T_y; stacked with the joint torques they
+are the columns W1 of the paper (its ankle torques follow from them here). The sole-compliance hinges of the
+plant (eq. 15) are locked (rigid sole). The rows W2 are the support constraints (sole acceleration zero), the
+hinge locks and the controlled variables x_ref: COG (mj_jacSubtreeCom of the root), torso rotation, swing sole
+(translation, rotation), q_p, q_a. With q̈ = M⁻¹(W1 f + h_passive − h) they give, as eq. 12,
+
+    (W2 M⁻¹ W1) f = ẍ_cmd − J̇q̇ − W2 M⁻¹ (h_passive − h),    ẍ_cmd of eq. 9 (`TaskSpaceLaw`), −w of eq. 11.
+
+Single support: 17 task rows + 6 support + 4 hinge rows for 17 + 6 + 4 unknowns, square. Double support: no swing
+foot, 11 task rows, 12 support rows; the 6 surplus unknowns (internal forces) take the weighted least-norm
+solution (support torques counted as the force at `torque_length`, as in `inverse_dynamics`).
+
+Torque limits (eq. 13–14): the COG x, y rows are taken out and the foot torques t = (T_x, T_y per supporting
+foot) made inputs; everything else is affine in t, the COG acceleration error too, and the box LCP of
+`torque_lcp` gives the t that tracks the COG where eq. 4 allows and holds a torque at its limit where not.
+The limits use F_z of the previous solution, refined once (F_z depends weakly on t).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from host_controller.contact_limits import FootContact
+from host_controller.reference_trajectory import ReferenceState, SupportPhase
+from host_controller.robot_model import RobotModel
+from host_controller.torque_lcp import FREE, foot_torque_limits, solve_box_lcp
+
+N_JOINTS = 17
+#: Index of T_x, T_y in a support wrench (Fx, Fy, Fz, Tx, Ty, Tz).
+TX, TY = 3, 4
+#: Row weight of the rows held exactly (support, hinges, tasks other than COG x, y) in the least squares
+#: that gives everything but the foot torques: their residual is this factor² smaller than the COG rows'.
+HELD_ROW_WEIGHT = 1e4
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """A1 (velocity) [1/s], A2 (position) [1/s²], A3 (integral) [1/s³] of eq. 9, one gain for all task rows."""
+
+    a1: float = 40.0
+    a2: float = 400.0
+    a3: float = 0.0
+
+
+@dataclass
+class TaskSpaceLaw:
+    """Eq. 9: ẍ = ẍ_ref + A1 Δẋ + A2 Δx + A3 ∫Δx dt, with Δx = x_ref − x per task row [m or rad]."""
+
+    gains: TaskGains = field(default_factory=TaskGains)
+    integral: np.ndarray | None = None
+
+    def acceleration(self, acc_ref: np.ndarray, dx: np.ndarray, dxd: np.ndarray, dt: float) -> np.ndarray:
+        if self.integral is None or self.integral.shape != np.shape(dx):
+            self.integral = np.zeros(np.shape(dx))
+        self.integral += np.asarray(dx) * dt
+        g = self.gains
+        return np.asarray(acc_ref) + g.a1 * np.asarray(dxd) + g.a2 * np.asarray(dx) + g.a3 * self.integral
+
+    def reset(self) -> None:
+        self.integral = None
+
+
+@dataclass(frozen=True)
+class ComputedTorqueResult:
+    """joint_torques: the 17 λ in paper order [N·m]; foot_torques (2 × 2): (T_x, T_y) per sole (left,
+    right), sole frame [N·m], zero for the swing foot; sole_wrenches (2 × 6): ground on foot, sole frame;
+    qacc: the resulting q̈ of the host model; limited (2 × 2): which foot torques sit at an eq. 4 limit;
+    task_acceleration: W2 q̈ + J̇q̇ of the task rows (COG x, y differ from the command where limited)."""
+
+    joint_torques: np.ndarray
+    foot_torques: np.ndarray
+    sole_wrenches: np.ndarray
+    qacc: np.ndarray
+    limited: np.ndarray
+    task_acceleration: np.ndarray
+
+
+def support_feet(support: SupportPhase) -> tuple[int, ...]:
+    return {SupportPhase.LEFT: (0,), SupportPhase.RIGHT: (1,), SupportPhase.DOUBLE: (0, 1)}[support]
+
+
+def reference_task_acceleration(ref: ReferenceState) -> np.ndarray:
+    """ẍ_ref of the task rows for `ref.support` (COG, torso, [swing sole translation, rotation], q_p, q_a);
+    the torso's angular acceleration is taken as its Euler-angle acceleration (upright torso)."""
+    rows = [ref.cog_acceleration, ref.upper_body_acceleration]
+    swing = ref.swing_foot
+    if swing is not None:
+        rows += [swing.acceleration, np.array([0.0, 0.0, swing.yaw_acceleration])]
+    rows += [np.array([ref.pelvis_yaw_acceleration]), ref.arms_acceleration]
+    return np.concatenate(rows)
+
+
+class ComputedTorque:
+    """Eq. 8–14 on the host's model: `solve(qpos, qvel, support, task_acc)` per host cycle."""
+
+    def __init__(
+        self,
+        robot: RobotModel | None = None,
+        contact: FootContact | None = None,
+        torque_length: float = 0.1,
+        fd_step: float = 1e-6,
+    ) -> None:
+        self.robot = r = robot if robot is not None else RobotModel()
+        self.contact = contact if contact is not None else FootContact()
+        self.model = m = r.model
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+        self.data = mujoco.MjData(m)
+        self._fd = mujoco.MjData(m)
+        self.torque_length = torque_length
+        self.fd_step = fd_step
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+        self.hinge_dofs = np.array([m.jnt_dofadr[j] for j, n in enumerate(names) if n.startswith("sole_")])
+        self._mass = np.zeros((m.nv, m.nv))
+
+    # --- rows and columns ---------------------------------------------------------------------------------
+
+    def _task_jacobian(self, d: mujoco.MjData, feet: tuple[int, ...]) -> np.ndarray:
+        """W2: support soles (6 each), hinge locks, then the task rows; world frame, nv columns."""
+        r, m = self.robot, self.model
+        rows = []
+        for k in feet:
+            j = np.zeros((6, m.nv))
+            mujoco.mj_jacSite(m, d, j[:3], j[3:], r.sole_sites[k])
+            rows.append(j)
+        rows.append(np.eye(m.nv)[self.hinge_dofs])
+        j = np.zeros((6, m.nv))
+        mujoco.mj_jacSubtreeCom(m, d, j[:3], r.root_body)
+        mujoco.mj_jacBody(m, d, None, j[3:], r.torso_body)
+        rows.append(j)
+        if len(feet) == 1:
+            j = np.zeros((6, m.nv))
+            mujoco.mj_jacSite(m, d, j[:3], j[3:], r.sole_sites[1 - feet[0]])
+            rows.append(j)
+        rows.append(np.eye(m.nv)[r.dof_adr[12:]])
+        return np.vstack(rows)
+
+    def _force_columns(self, w2: np.ndarray, feet: tuple[int, ...]) -> np.ndarray:
+        """W1 (joints, hinges) and W_F with the foot torques: the support wrenches in the sole frame."""
+        m, d, r = self.model, self.data, self.robot
+        cols = [np.eye(m.nv)[:, r.dof_adr], np.eye(m.nv)[:, self.hinge_dofs]]
+        for n, k in enumerate(feet):
+            rot = d.site_xmat[r.sole_sites[k]].reshape(3, 3)
+            cols.append(w2[6 * n : 6 * n + 6].T @ np.kron(np.eye(2), rot))
+        return np.hstack(cols)
+
+    def _drift(self, qpos: np.ndarray, qvel: np.ndarray, w2: np.ndarray, feet: tuple[int, ...]) -> np.ndarray:
+        """J̇q̇ by a forward difference of W2 along q̇ (mj_jacDot has no subtree-COM Jacobian)."""
+        m, fd = self.model, self._fd
+        fd.qpos[:] = qpos
+        mujoco.mj_integratePos(m, fd.qpos, qvel, self.fd_step)
+        mujoco.mj_kinematics(m, fd)
+        mujoco.mj_comPos(m, fd)
+        return (self._task_jacobian(fd, feet) - w2) @ qvel / self.fd_step
+
+    # --- solution -----------------------------------------------------------------------------------------
+
+    def solve(
+        self, qpos: np.ndarray, qvel: np.ndarray, support: SupportPhase, task_acc: np.ndarray
+    ) -> ComputedTorqueResult:
+        """Torques for the commanded task acceleration `task_acc` (rows of `reference_task_acceleration`)."""
+        m, d = self.model, self.data
+        feet = support_feet(support)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fullM(m, d, self._mass)
+        chol = cho_factor(self._mass)
+        w2 = self._task_jacobian(d, feet)
+        w1 = self._force_columns(w2, feet)
+        n_fixed = 6 * len(feet) + self.hinge_dofs.size
+        target = np.concatenate((np.zeros(n_fixed), task_acc)) - self._drift(qpos, qvel, w2, feet)
+        free_acc = cho_solve(chol, d.qfrc_passive - d.qfrc_bias)
+        k_mat = w2 @ cho_solve(chol, w1)
+        rhs = target - w2 @ free_acc
+
+        n_base = N_JOINTS + self.hinge_dofs.size
+        t_cols = np.array([n_base + 6 * n + c for n in range(len(feet)) for c in (TX, TY)])
+        cog_rows = np.array([n_fixed, n_fixed + 1])
+        other_cols = np.setdiff1d(np.arange(w1.shape[1]), t_cols)
+        row_weight = np.full(w2.shape[0], HELD_ROW_WEIGHT)
+        row_weight[cog_rows] = 1.0
+        weight = np.ones(other_cols.size)
+        weight[n_base:] = _wrench_weight(len(feet), self.torque_length)
+        sub = row_weight[:, None] * k_mat[:, other_cols] / weight
+        affine = row_weight[:, None] * np.column_stack((rhs, -k_mat[:, t_cols]))
+        sol = np.linalg.lstsq(sub, affine, rcond=None)[0] / weight[:, None]  # f_other = F0 + F1 t
+        f0, f1 = sol[:, 0], sol[:, 1:]
+        k_cog = k_mat[cog_rows]
+        g_mat = k_cog[:, other_cols] @ f1 + k_cog[:, t_cols]  # COG x, y error: G t + g
+        g_vec = k_cog[:, other_cols] @ f0 - rhs[cog_rows]
+        a, b = _lcp_matrices(g_mat, g_vec, f0 * weight, f1 * weight[:, None], 1.0 / self.torque_length)
+        fz_index = [int(np.searchsorted(other_cols, n_base + 6 * n + 2)) for n in range(len(feet))]
+        t, limited = self._foot_torques(a, b, f0, f1, fz_index)
+
+        f = np.empty(w1.shape[1])
+        f[t_cols], f[other_cols] = t, f0 + f1 @ t
+        qacc = free_acc + cho_solve(chol, w1 @ f)
+        return self._result(f, qacc, w2, target, feet, n_base, n_fixed, limited, task_acc)
+
+    def _foot_torques(self, a, b, f0, f1, fz_index) -> tuple[np.ndarray, np.ndarray]:
+        """The box LCP (`torque_lcp`) with the eq. 4 limits of F_z, F_z first guessed as the weight shared
+        by the supporting feet, then taken from the solution once more."""
+        fz = self._fz_guess(len(fz_index))
+        for _ in range(2):
+            lo, hi = foot_torque_limits(fz, self.contact.length_x, self.contact.width_y)
+            lcp = solve_box_lcp(a, b, lo, hi)
+            fz = (f0 + f1 @ lcp.t)[fz_index]
+        return lcp.t, lcp.state != FREE
+
+    def _fz_guess(self, n_feet: int) -> np.ndarray:
+        return np.full(n_feet, self.robot.mass * 9.81 / n_feet)
+
+    def _result(self, f, qacc, w2, target, feet, n_base, n_fixed, limited, task_acc) -> ComputedTorqueResult:
+        wrenches = np.zeros((2, 6))
+        flags = np.zeros((2, 2), dtype=bool)
+        for n, k in enumerate(feet):
+            wrenches[k] = f[n_base + 6 * n : n_base + 6 * n + 6]
+            flags[k] = limited[2 * n : 2 * n + 2]
+        drift = np.concatenate((np.zeros(n_fixed), task_acc)) - target  # J̇q̇
+        achieved = (w2 @ qacc + drift)[n_fixed:]
+        return ComputedTorqueResult(
+            joint_torques=f[:N_JOINTS].copy(),
+            foot_torques=wrenches[:, [TX, TY]].copy(),
+            sole_wrenches=wrenches,
+            qacc=qacc,
+            limited=flags,
+            task_acceleration=achieved,
+        )
+
+
+def _lcp_matrices(
+    g_mat: np.ndarray, g_vec: np.ndarray, f0: np.ndarray, f1: np.ndarray, t_weight: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A, b of the box LCP: the COG error ½‖G t + g‖², and, in the null space N of G (double support: more
+    torques than COG rows), the weighted norm ½‖(f_other, t)‖² (f_other = f0 + f1 t, already weighted), so
+    that without an active limit the COG rows are met exactly and the surplus torques are least."""
+    _, s, vt = np.linalg.svd(g_mat)
+    rank = int(np.sum(s > 1e-6 * max(s[0], 1e-300)))
+    p_null = vt[rank:].T @ vt[rank:]
+    hess = t_weight**2 * np.eye(g_mat.shape[1]) + f1.T @ f1
+    return g_mat.T @ g_mat + p_null @ hess @ p_null, g_mat.T @ g_vec + p_null @ (f1.T @ f0)
+
+
+def _wrench_weight(n_feet: int, torque_length: float) -> np.ndarray:
+    """Least-norm metric of the remaining wrench unknowns (Fx, Fy, Fz, Tz per foot: T_x, T_y are LCP inputs)."""
+    return np.tile([1.0, 1.0, 1.0, 1.0 / torque_length], n_feet)
