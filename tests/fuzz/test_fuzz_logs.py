@@ -1,0 +1,87 @@
+"""Fuzz the MCAP reader paths: cut logs, random bytes, empty files and valid MCAP files of someone else.
+
+Every command that reads a log exits 2 with one line for a file that is not a finished bench log; ``recover`` of
+a cut log succeeds — that is its job.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from bench.cli import main
+from bench.log_reader import MCAP_MAGIC, BenchLogReader, LogReadError
+from bench.mcap_log import BenchLog, LogLevel
+from canbus.bus_timing import Delivery
+from canbus.codec import BusCodec
+from canbus.matrix import CommunicationMatrix
+from tests.fuzz import bad_input_exit
+
+FUZZ = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def _commands(log: str, tmp) -> list[list[str]]:
+    return [
+        ["timing", log],
+        ["render", log, "-o", str(tmp / "v.gif")],
+        ["report", log, "-o", str(tmp / "report")],
+        ["replay", log, "--into", "host"],
+        ["export", log, "-o", str(tmp / "out.log")],
+    ]
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory) -> bytes:
+    """The bytes of a small finished bench log: frames, decoded signals, an event, a flush every 10 frames."""
+    matrix = CommunicationMatrix.load()
+    codec = BusCodec(matrix.buses["can1"])
+    path = tmp_path_factory.mktemp("log") / "small.mcap"
+    log = BenchLog(path)
+    log.metadata("bench", {"scenario": "stand", "seed": "0"})
+    for i in range(40):
+        frame = codec.encode("FEEDBACK_KNEE_L", {"position": 0.001 * i, "velocity": 0.1, "status_enabled": 1})
+        delivery = Delivery(frame, 400_000 * i, 400_000 * i + 1000, 400_000 * i + 140_000)
+        log.frame(delivery, "shank_l")
+        decoded = codec.decode(frame)
+        log.decoded("can1", codec.message(decoded.name), decoded.signals, delivery)
+        if i % 10 == 9:
+            log.flush()
+    log.event(123, LogLevel.INFO, "host", "fuzz")
+    log.finish()
+    return path.read_bytes()
+
+
+@FUZZ
+@given(cut=st.floats(0.0, 1.0, exclude_max=True), command=st.integers(0, 4))
+def test_a_cut_log_exits_2_for_readers_and_recovers(tmp_path, capsys, small_log, cut, command):
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(small_log[: int(cut * len(small_log))])
+    with pytest.raises(LogReadError, match=r"cut\.mcap"):
+        BenchLogReader(path)
+    bad_input_exit(capsys, _commands(str(path), tmp_path)[command])
+    if path.stat().st_size >= len(MCAP_MAGIC):
+        assert main(["recover", str(path), "-o", str(tmp_path / "fixed.mcap")]) == 0
+        BenchLogReader(tmp_path / "fixed.mcap")  # the salvaged log reads back
+    else:
+        bad_input_exit(capsys, ["recover", str(path), "-o", str(tmp_path / "fixed.mcap")])
+
+
+@FUZZ
+@given(data=st.one_of(st.binary(max_size=300), st.binary(max_size=300).map(lambda b: MCAP_MAGIC + b)))
+def test_random_bytes_exit_2_for_every_reader(tmp_path, capsys, data):
+    path = tmp_path / "random.mcap"
+    path.write_bytes(data)
+    for argv in _commands(str(path), tmp_path):
+        bad_input_exit(capsys, argv)
+    capsys.readouterr()
+    code = main(["recover", str(path), "-o", str(tmp_path / "fixed.mcap")])  # never a traceback
+    assert code == (0 if data.startswith(MCAP_MAGIC) else 2), capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content", [b"", MCAP_MAGIC, b"\x00" * 64], ids=["empty", "magic-only", "zeros"])
+def test_degenerate_files_exit_2(tmp_path, capsys, content):
+    path = tmp_path / "degenerate.mcap"
+    path.write_bytes(content)
+    for argv in _commands(str(path), tmp_path):
+        assert "degenerate.mcap" in bad_input_exit(capsys, argv)
