@@ -7,6 +7,7 @@ A log of a bench that was killed has no summary section; :func:`open_log` then s
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+BENCH_LIBRARY = "johnnie-bench"  # the MCAP header's library of every log the bench writes
 
 
 class LogReadError(Exception):
@@ -44,11 +46,14 @@ class BenchLogReader:
             with open(self.path, "rb") as f:
                 reader = make_reader(f)
                 self.summary = reader.get_summary()
+                library = reader.get_header().library
                 self.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        except (McapError, ValueError, KeyError, EOFError, OSError) as exc:
+        except (McapError, ValueError, KeyError, EOFError, OSError, struct.error) as exc:
             raise LogReadError(f"{self.path}: damaged MCAP ({exc}); try: johnnie-bench recover {self.path}") from None
         if self.summary is None:
             raise LogReadError(f"{self.path}: the log was not finished (no summary); run: johnnie-bench recover")
+        if not library.startswith(BENCH_LIBRARY):  # another program's records would fail deep in the readers
+            raise LogReadError(f"{self.path}: not a bench log (an MCAP written by {library!r})")
 
     @property
     def topics(self) -> list[str]:

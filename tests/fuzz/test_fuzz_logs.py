@@ -6,9 +6,12 @@ a cut log succeeds — that is its job.
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from mcap.writer import Writer
 
 from bench.cli import main
 from bench.log_reader import MCAP_MAGIC, BenchLogReader, LogReadError
@@ -77,6 +80,34 @@ def test_random_bytes_exit_2_for_every_reader(tmp_path, capsys, data):
     capsys.readouterr()
     code = main(["recover", str(path), "-o", str(tmp_path / "fixed.mcap")])  # never a traceback
     assert code == (0 if data.startswith(MCAP_MAGIC) else 2), capsys.readouterr().err
+
+
+@FUZZ
+@given(
+    topic=st.sampled_from(["/ground_truth", "/can/can1/frames", "/log", "/host/cycle", "/can/can1/FEEDBACK_KNEE_L"]),
+    payload=st.one_of(
+        st.binary(max_size=20),
+        st.recursive(
+            st.none() | st.booleans() | st.integers() | st.text(max_size=5),
+            lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+            max_leaves=6,
+        ).map(lambda v: json.dumps(v).encode()),
+    ),
+    library=st.sampled_from(["someone else", "", "mcap go v1"]),
+    command=st.integers(0, 4),
+)
+def test_a_foreign_mcap_exits_2(tmp_path, capsys, topic, payload, library, command):
+    """A finished MCAP of another program on the bench's topics, with payloads of any shape."""
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="", library=library)
+        schema = writer.register_schema("other.Thing", "jsonschema", b"{}")
+        channel = writer.register_channel(topic, "json", schema)
+        for i in range(3):
+            writer.add_message(channel, i * 1000, payload, i * 1000)
+        writer.finish()
+    assert "not a bench log" in bad_input_exit(capsys, _commands(str(path), tmp_path)[command])
 
 
 @pytest.mark.parametrize("content", [b"", MCAP_MAGIC, b"\x00" * 64], ids=["empty", "magic-only", "zeros"])
