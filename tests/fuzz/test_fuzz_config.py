@@ -17,7 +17,6 @@ from bench.scenario import ScenarioError
 from tests.fuzz import bad_input_exit, toml_document
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-REFERENCE_LOG = next(Path(__file__).parents[1].glob("reference_logs/*.mcap"), None)
 
 scalars = st.one_of(
     st.booleans(),
