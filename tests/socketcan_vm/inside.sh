@@ -23,7 +23,7 @@ buses=(vcan0@1000000 vcan1@1000000 vcan2@1000000 vcan3@1000000 vcan4@1000000)
 candump -l any & candump_pid=$!
 canbusload -e "${buses[@]}" >"$out/canbusload.txt" & canbusload_pid=$!
 sleep 1
-johnnie-bench run walk --transport "socketcan:vcan*" --duration "${LANE_DURATION:-0.5}" \
+johnnie-bench run walk --transport "socketcan:vcan*" --boards-per-process 8 --duration "${LANE_DURATION:-0.5}" \
   --out "$out/lockstep.mcap" --quiet >"$out/lockstep.txt" 2>&1
 echo $? >"$out/lockstep.rc"
 sleep 1
@@ -32,7 +32,7 @@ wait "$candump_pid" "$canbusload_pid"
 mv candump-*.log "$out/candump.log"
 johnnie-bench timing "$out/lockstep.mcap" --json >"$out/timing.json" 2>"$out/timing.err"
 
-johnnie-bench run stand --clock realtime --transport "socketcan:vcan*" --duration "${LANE_REALTIME:-0.2}" \
+johnnie-bench run stand --clock realtime --transport "socketcan:vcan*" --boards-per-process 8 --duration "${LANE_REALTIME:-0.2}" \
   --out "$out/realtime.mcap" --quiet >"$out/realtime.txt" 2>&1
 echo $? >"$out/realtime.rc"
 johnnie-bench timing "$out/realtime.mcap" --json >"$out/realtime_timing.json" 2>"$out/realtime_timing.err"
