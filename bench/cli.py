@@ -112,6 +112,25 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK if outcome.passed else EXIT_FAILED
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    from bench.campaign import load, print_table, rows_json, run_campaign
+
+    if args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: must be at least 1")
+    out = args.out or Path("out") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    campaign = load(args.file, out)
+    print(f"campaign {campaign.name}: {len(campaign.jobs)} runs on {args.jobs} workers, logs in {out}")
+
+    def done(n: int, total: int, row) -> None:
+        print(f"[{n}/{total}] {row.job.run} seed {row.job.seed}: {row.outcome} ({row.wall_s:.0f} s)", flush=True)
+
+    rows = run_campaign(campaign, args.jobs, None if args.quiet else done)
+    (out / "campaign.json").write_text(rows_json(rows))
+    print_table(campaign, rows)
+    return EXIT_OK if all(r.as_expected for r in rows) else EXIT_FAILED
+
+
 def _timing(args: argparse.Namespace) -> int:
     import dataclasses
     import json
@@ -339,6 +358,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--viewer", action="store_true", help="a live MuJoCo viewer window on the plant (desktop)")
     run.set_defaults(handler=_run)
+
+    cmp = sub.add_parser("campaign", help="fault scenarios (runs x seeds) in parallel: survived / safe stop / fell")
+    cmp.add_argument("file", type=Path, help="campaign TOML (e.g. bench/campaigns/smoke.toml)")
+    cmp.add_argument("--jobs", type=int, default=2, help="runs at a time (2)")
+    cmp.add_argument("--out", type=Path, help="directory for the runs' scenarios and logs (out/campaign-<time>)")
+    cmp.add_argument("--quiet", action="store_true", help="no progress lines")
+    cmp.set_defaults(handler=_campaign)
 
     tim = sub.add_parser("timing", help="bus load, periods, latencies and host timing of a log; check budgets")
     tim.add_argument("log", type=Path)

@@ -13,13 +13,18 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from bench.faults import FaultPlan
 from bench.plant.crane import StartCrane
 from bench.plant.plant import Plant, PlantConfig
-from canbus.bus_timing import BusTimingModel, Delivery
+from bench.plant.plant_faults import PlantFaults
+from canbus.bus_faults import FaultEvent, FaultyBusModel, bus_model
+from canbus.bus_timing import Delivery
 from canbus.matrix import CommunicationMatrix
 from firmware_emulator.board import Board, BoardConfig
+from firmware_emulator.board_faults import BoardFaults
 from firmware_emulator.wiring import BoardCommands
 from host_controller.host import Host
+from host_controller.host_faults import HostFaults
 
 
 @dataclass
@@ -40,14 +45,25 @@ class InProcessBench:
         matrix: CommunicationMatrix | None = None,
         board_config: BoardConfig | None = None,
         knee: float = 0.4,
+        faults: FaultPlan | None = None,
     ) -> None:
-        """The plant starts as the plant process starts it: standing with ``knee`` bent, on the start crane."""
+        """The plant starts as the plant process starts it: standing with ``knee`` bent, on the start crane.
+        ``faults`` are applied where the processes apply them (bus models, boards, host, plant); their starts and
+        ends collect in :attr:`fault_events`."""
         self.matrix = matrix or host.matrix
         self.host = host
         self.plant = Plant(plant_config or PlantConfig())
         self.crane = StartCrane(self.plant.reset_standing(knee))
         self.boards = {name: Board(self.matrix, name, board_config, self.plant.t_ns) for name in self.matrix.boards}
-        self.models = {name: BusTimingModel(bus.bitrate) for name, bus in self.matrix.buses.items()}
+        plan = faults or FaultPlan()
+        self.models = {
+            name: bus_model(bus.bitrate, [f for f in plan.bus if f.bus == name])
+            for name, bus in self.matrix.buses.items()
+        }
+        self.board_faults = {name: BoardFaults(list(plan.boards.get(name, ()))) for name in self.boards}
+        self.host_faults = HostFaults(host, list(plan.host))
+        self.plant_faults = PlantFaults(self.plant, list(plan.plant))
+        self.fault_events: list[FaultEvent] = []
         self.observers: list[Callable[[InProcessBench, list[Delivery]], None]] = []
 
     def tick(self) -> list[Delivery]:
@@ -59,21 +75,45 @@ class InProcessBench:
         everything = sorted(
             (d for ds in delivered.values() for d in ds), key=lambda d: (d.end_ns, self.matrix.buses[d.frame.bus].index)
         )
+        self.host_faults.before_tick(t_ns)
         sent = list(self.host.tick(t_ns, everything))
         commands = {}
         for name, board in self.boards.items():
             frames = [d.frame for d in delivered[board.info.bus]]
-            out = board.step(t_ns, readings.for_board(name), frames)
+            board, out = self.board_faults[name].step(board, t_ns, readings.for_board(name), frames)
+            self.boards[name] = board
             sent += out.frames
             if board.joints:
                 commands[name] = BoardCommands(out.joint_torque, out.amplifier_enable, t_ns)
         for frame in sent:
             self.models[frame.bus].enqueue(frame, t_ns)
         self.crane.apply(plant, commands)
+        self.plant_faults.apply(plant)
+        self._collect_fault_events()
         for observer in self.observers:
             observer(self, everything)
         plant.advance_tick()
         return everything
+
+    def _collect_fault_events(self, final: bool = False) -> None:
+        t_ns = self.plant.t_ns
+        sources = [*self.board_faults.values(), self.host_faults, self.plant_faults]
+        for source in sources:
+            if final:
+                source.finish(t_ns)
+            self.fault_events += source.events
+            source.events = []
+        for model in self.models.values():
+            if isinstance(model, FaultyBusModel):
+                if final:
+                    model.finish_events()
+                self.fault_events += model.events
+                model.events = []
+
+    def finish(self) -> list[FaultEvent]:
+        """Every fault event of the run, the ends of faults still running included (call once, at the end)."""
+        self._collect_fault_events(final=True)
+        return sorted(self.fault_events, key=lambda e: (e.t_ns, e.index, e.phase != "start"))
 
     def run(self, seconds: float) -> InProcessRun:
         result = InProcessRun()

@@ -22,6 +22,7 @@ import cantools
 
 from bench.mcap_log import BenchLog, LogLevel, json_bytes
 from bench.telemetry_schemas import schema_for
+from canbus.bus_faults import BusFault, FaultEvent, bus_faults_from_json
 from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
 from canbus.frame import Frame
@@ -34,6 +35,8 @@ from canbus.transport import TransportSpec, open_bus, receive
 TELEMETRY_BUFFER_BYTES = 8 * 1024 * 1024
 LOCKSTEP_NICE = 10  # the logger's niceness increment in lockstep
 DECODE_CACHE_SIZE = 65536  # distinct frames (bus, id, data) kept decoded
+FAULTS_TOPIC = "/faults"
+INJECTED_PREFIX = "fault:"  # the logged sender of a frame a bus fault made, e.g. "fault:babbler", "fault:hip_l"
 
 
 @dataclass
@@ -44,6 +47,7 @@ class LoggerConfig:
     clock_socket: str | None = None  # lockstep when set, else realtime
     attachments: list[Path] = field(default_factory=list)
     metadata: dict[str, str] = field(default_factory=dict)
+    bus_faults: tuple[BusFault, ...] = ()  # lockstep: the logger's bus models apply them as every node's do
 
 
 class TelemetryReceiver:
@@ -99,6 +103,8 @@ class FrameLogger:
         for delivery in deliveries:
             frame = delivery.frame
             sender = frame.sender or self.senders.get((frame.bus, frame.arbitration_id), "unknown")
+            if frame.injected:  # made by a bus fault (a duplicate, a babbling node): no node sent it
+                sender = f"{INJECTED_PREFIX}{sender}"
             self.log.frame(delivery, sender)
             decoded = self._decoded(frame)
             if decoded is not None:
@@ -119,6 +125,10 @@ class FrameLogger:
             self._decode_cache.clear()
         cached = self._decode_cache[key] = (codec.message(decoded.name), json_bytes(decoded.signals))
         return cached
+
+    def fault_events(self, events: list[FaultEvent]) -> None:
+        for event in events:
+            self.log.telemetry(FAULTS_TOPIC, event.t_ns, json_bytes(event.record()), schema_for(FAULTS_TOPIC))
 
     def drain_telemetry(self) -> None:
         for datagram in self.telemetry.pop_all():
@@ -158,7 +168,7 @@ def run_logger(config: LoggerConfig) -> int:
     stop = _install_stop_handler()
     try:
         if config.clock_socket:
-            _lockstep(config.clock_socket, matrix, ports, frames)
+            _lockstep(config.clock_socket, matrix, ports, frames, config.bus_faults)
         else:
             _realtime(ports, frames, stop)
         frames.drain_telemetry()
@@ -174,20 +184,28 @@ def run_logger(config: LoggerConfig) -> int:
     return 0
 
 
-def _lockstep(clock_socket: str, matrix: CommunicationMatrix, ports: list[BusPort], frames: FrameLogger) -> None:
+def _lockstep(
+    clock_socket: str,
+    matrix: CommunicationMatrix,
+    ports: list[BusPort],
+    frames: FrameLogger,
+    bus_faults: tuple[BusFault, ...] = (),
+) -> None:
     """In lockstep the logger only listens and acks each tick on arrival, so it is never what the clock waits
     for; at a lower CPU priority it runs on the core the serial plant leaves idle instead of taking it from the
     nodes the clock does wait for (it is never more than a tick behind, so it cannot be starved for long)."""
     os.nice(LOCKSTEP_NICE)
     yield_to_the_master()
     with LockstepClock(clock_socket, "logger") as clock:
-        buses = LockstepBuses("logger", clock, ports, len(matrix.buses), listen_only=True)
+        buses = LockstepBuses("logger", clock, ports, len(matrix.buses), listen_only=True, faults=bus_faults)
         while (step := buses.begin_tick()) is not None:
             _, deliveries = step
             frames.deliveries(deliveries)
+            frames.fault_events(buses.fault_events())
             frames.drain_telemetry()
             buses.end_tick()
         frames.deliveries(buses.finish())
+        frames.fault_events(buses.fault_events(final=True))
 
 
 def _realtime(ports: list[BusPort], frames: FrameLogger, stop: list[bool]) -> None:
@@ -228,9 +246,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clock-socket")
     parser.add_argument("--attach", type=Path, action="append", default=[])
     parser.add_argument("--meta", action="append", default=[], help="KEY=VALUE")
+    parser.add_argument("--bus-faults", default="[]", help="lockstep: bus faults as JSON (canbus.bus_faults)")
     args = parser.parse_args(argv)
     metadata = dict(item.split("=", 1) for item in args.meta)
-    config = LoggerConfig(args.out, args.transport, args.telemetry_socket, args.clock_socket, args.attach, metadata)
+    config = LoggerConfig(
+        args.out,
+        args.transport,
+        args.telemetry_socket,
+        args.clock_socket,
+        args.attach,
+        metadata,
+        bus_faults_from_json(args.bus_faults),
+    )
     return run_logger(config)
 
 

@@ -17,12 +17,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bench.faults import FaultPlan
 from bench.log_reader import BenchLogReader
+from bench.plant.plant_faults import plant_faults_to_json
 from bench.processes import Child, ProcessGroup
 from bench.run_summary import RunSummary, summarize
-from bench.scenario import Scenario
+from bench.scenario import Scenario, ScenarioError
+from canbus.bus_faults import bus_faults_to_json
 from canbus.matrix import CommunicationMatrix
 from dbc import dbc_files
+from firmware_emulator.board_faults import board_faults_to_json
+from host_controller.host_faults import host_faults_to_json
 
 MODEL_PATH = Path(__file__).resolve().parent / "plant" / "johnnie.xml"
 EARLY_FOLLOWERS = ("host", "logger")  # they read only CAN frames: their tick k+1 overlaps the plant's step
@@ -78,6 +83,10 @@ class BenchRun:
 
     def __init__(self, options: RunOptions, on_progress=None) -> None:
         self.options = options
+        self.faults = FaultPlan.build(options.scenario.faults, options.run_seed)
+        if self.faults.bus and options.clock != "lockstep":
+            name = options.scenario.source.name
+            raise ScenarioError(f"{name}: bus faults act in the lockstep bus model: they need --clock lockstep")
         self.matrix = CommunicationMatrix.load()
         self.group = ProcessGroup()
         self.workdir = Path(tempfile.mkdtemp(prefix="johnnie-bench-"))
@@ -130,7 +139,12 @@ class BenchRun:
             argv += ["--terrain", json.dumps(s.plant["terrain"])]
         for push in s.pushes:
             argv += ["--push", ",".join(str(v) for v in (push.start_s, push.duration_s, *push.force, push.body))]
+        if self.faults.plant:
+            argv += ["--faults", plant_faults_to_json(self.faults.plant)]
         return argv
+
+    def _bus_fault_args(self) -> list[str]:
+        return ["--bus-faults", bus_faults_to_json(self.faults.bus)] if self.faults.bus else []
 
     def _clock_args(self) -> list[str]:
         if self._lockstep():
@@ -155,7 +169,7 @@ class BenchRun:
             argv += ["--attach", str(path)]
         for key, value in self.metadata().items():
             argv += ["--meta", f"{key}={value}"]
-        return argv
+        return argv + self._bus_fault_args()
 
     def _board_argv(self, group: list[str]) -> list[str]:
         argv = [
@@ -171,7 +185,10 @@ class BenchRun:
         ]
         for board in group:
             argv += ["--board", board]
-        return argv
+        faults = self.faults.for_boards(group)
+        if faults:
+            argv += ["--faults", board_faults_to_json(faults)]
+        return argv + self._bus_fault_args()
 
     def _host_argv(self) -> list[str]:
         s = self.options.scenario
@@ -193,7 +210,11 @@ class BenchRun:
             argv += ["--modeled-compute-ms", str(s.host["modeled_compute_ms"])]
         if s.gait:
             argv += ["--gait", json.dumps(s.gait)]
-        return argv
+        if "stale_cycles_limit" in s.host:
+            argv += ["--stale-cycles-limit", str(s.host["stale_cycles_limit"])]
+        if self.faults.host:
+            argv += ["--faults", host_faults_to_json(self.faults.host)]
+        return argv + self._bus_fault_args()
 
     def metadata(self) -> dict[str, str]:
         from bench.versions import versions

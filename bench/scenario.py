@@ -1,5 +1,5 @@
 """Scenarios: TOML files that say what a bench run does (clock, duration, seed, controller, gait, plant, pushes,
-pass criteria). Shipped ones live in ``bench/scenarios/``; users pass their own path.
+faults, pass criteria). Shipped ones live in ``bench/scenarios/``; users pass their own path.
 
 A file is validated against :data:`SCHEMA` (jsonschema) on load; a bad file raises :class:`ScenarioError` with
 the file, the key and the allowed range or values, e.g. ``walk.toml: gait.speed: 7.0 is greater than the
@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from bench.faults import FAULT_ARRAY, FaultSpec
+from bench.faults import parse as parse_faults
 from bench.toml_config import ConfigError, load_toml
 from bench.toml_config import integer as _integer
 from bench.toml_config import number as _number
@@ -106,6 +108,7 @@ SCHEMA = {
                 },
             },
         },
+        "fault": FAULT_ARRAY,
         "pass": {
             "type": "object",
             "additionalProperties": False,
@@ -146,6 +149,7 @@ class Scenario:
     plant: dict = field(default_factory=dict)
     pushes: tuple[PushSpec, ...] = ()
     passing: dict = field(default_factory=dict)
+    faults: tuple[FaultSpec, ...] = ()  # the [[fault]] entries (bench.faults)
 
     @property
     def controller(self) -> str:
@@ -177,6 +181,10 @@ def load(name_or_path: str) -> Scenario:
     pushes = tuple(
         PushSpec(p["start"], p["duration"], tuple(p["force"]), p.get("body", "torso")) for p in raw.get("push", [])
     )
+    try:
+        faults = parse_faults(raw.get("fault", []), path)
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
     return Scenario(
         name=raw["name"],
         duration_s=raw["duration"],
@@ -190,4 +198,5 @@ def load(name_or_path: str) -> Scenario:
         plant=raw.get("plant", {}),
         pushes=pushes,
         passing=raw.get("pass", {}),
+        faults=faults,
     )

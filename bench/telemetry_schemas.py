@@ -51,6 +51,20 @@ SCHEMAS: dict[str, dict] = {
         },
         "required": ["cog", "zmp", "left_foot", "right_foot", "support"],
     },
+    "/faults": {
+        "type": "object",
+        "title": "johnnie.FaultEvent",
+        "description": "a fault of the scenario started or ended (bench.faults); counts: its totals at the end",
+        "properties": {
+            "t_ns": {"type": "integer", "description": "virtual time (realtime: since the start)"},
+            "index": {"type": "integer", "description": "the fault's place in the scenario's [[fault]] list"},
+            "kind": {"type": "string"},
+            "target": {"type": "string", "description": "bus, board, host, body or ground"},
+            "phase": {"enum": ["start", "end"]},
+            "counts": {"type": "object", "additionalProperties": {"type": "integer"}},
+        },
+        "required": ["t_ns", "index", "kind", "target", "phase", "counts"],
+    },
     "/ground_truth": {
         "type": "object",
         "title": "johnnie.GroundTruth",

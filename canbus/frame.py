@@ -17,7 +17,9 @@ class Frame:
     """One classic CAN 2.0 (or CAN FD) frame on a named logical bus.
 
     ``timestamp_ns`` is the receive time for received frames and the send time for sent ones; ``sender`` is the
-    node that sent it, where the bench knows it (own frames, the UDP fallback's tag, the DBC's sender).
+    node that sent it, where the bench knows it (own frames, the UDP fallback's tag, the DBC's sender);
+    ``injected``: the frame is not one a node sent but one a bus fault made (a duplicate, a babbling node's),
+    :mod:`canbus.bus_faults`.
     """
 
     bus: str
@@ -28,6 +30,7 @@ class Frame:
     is_fd: bool = False
     bitrate_switch: bool = False
     sender: str = ""
+    injected: bool = False
 
     @property
     def dlc(self) -> int:

@@ -25,7 +25,8 @@ from typing import Protocol
 
 import can
 
-from canbus.bus_timing import BusTimingModel, Delivery, arbitration_key
+from canbus.bus_faults import BusFault, FaultEvent, FaultyBusModel, bus_model
+from canbus.bus_timing import Delivery, arbitration_key
 from canbus.frame import Frame
 from canbus.lockstep_clock import LockstepError, Tick
 from canbus.transport import receive, send
@@ -65,13 +66,21 @@ class LockstepBuses:
     """The buses of node ``node`` driven by a lockstep clock."""
 
     def __init__(
-        self, node: str, clock: ClockLike, ports: list[BusPort], bus_count: int, *, listen_only: bool = False
+        self,
+        node: str,
+        clock: ClockLike,
+        ports: list[BusPort],
+        bus_count: int,
+        *,
+        listen_only: bool = False,
+        faults: tuple[BusFault, ...] = (),
     ) -> None:
+        """``faults``: the scenario's bus faults (every node gets all of them; each bus model takes its own)."""
         self.node = node
         self.listen_only = listen_only
         self.clock = clock
         self.ports = {p.name: p for p in ports}
-        self.models = {p.name: BusTimingModel(p.bitrate) for p in ports}
+        self.models = {p.name: bus_model(p.bitrate, [f for f in faults if f.bus == p.name]) for p in ports}
         self._sent = [0] * bus_count
         self._previous_ns: int | None = None
         self.now_ns = 0
@@ -126,9 +135,22 @@ class LockstepBuses:
             self._collect(final)
         deliveries: list[Delivery] = []
         for model in self.models.values():
+            if isinstance(model, FaultyBusModel):
+                model.stop_injecting()
             deliveries.extend(model.advance(2**62))
         deliveries.sort(key=lambda d: (d.end_ns, self.ports[d.frame.bus].index))
         return deliveries
+
+    def fault_events(self, final: bool = False) -> list[FaultEvent]:
+        """Bus-fault starts and ends seen since the last call (``final``: also the end of faults still running)."""
+        events: list[FaultEvent] = []
+        for model in self.models.values():
+            if isinstance(model, FaultyBusModel):
+                if final:
+                    model.finish_events()
+                events += model.events
+                model.events = []
+        return sorted(events, key=lambda e: (e.t_ns, e.index, e.phase != "start"))
 
     def end_tick(self) -> None:
         """Acknowledge the tick with this node's frame counts (a listening node has acknowledged it already)."""

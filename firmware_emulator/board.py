@@ -24,7 +24,7 @@ Per step, in this order (as the firmware's periodic task does):
    ankle joints track the foot torques T_x (roll), T_y (pitch) of the setpoints' ``torque`` with the
    :class:`AnkleTorqueController` while the foot is loaded, and hold the setpoint position (POSITION) while it
    is not (F_z below ``swing_force_off``; back to torque tracking above ``stance_force_on``) — the contact
-   limits of eq. 4 give a foot in the air no torque to track; the knee runs POSITION;
+   limits of eq. 4 give a foot in the air no torque to track; the knee runs TORQUE (computed torque);
 5. send HEARTBEAT (100 ms) and STATUS (1 s) at their DBC start delays, and queued ERROR frames at most one per
    ``GenMsgDelayTime`` (100 ms).
 
@@ -407,12 +407,18 @@ class Board:
         """Bumpless start in the board's mode: every joint holds where it is until its next setpoint."""
         self._watchdog_tripped = False
         mode = self.firmware.mode
-        joint_mode = ControlMode.POSITION if mode == ControlMode.ANKLE_TORQUE else mode
         for i, controller in enumerate(self.controllers):
-            controller.set_mode(joint_mode, self.position[i])
+            controller.set_mode(self._joint_mode(i, mode), self.position[i])
         if self.ankle is not None:
             self.ankle.reset()
         self.in_contact = False
+
+    def _joint_mode(self, index: int, mode: ControlMode) -> ControlMode:
+        """ANKLE_TORQUE (computed torque on an ankle board): the ankle joints hold position until the foot is
+        loaded (then `_foot_torque_loop` switches them to foot torque tracking), the knee runs TORQUE."""
+        if mode != ControlMode.ANKLE_TORQUE:
+            return mode
+        return ControlMode.POSITION if index in (self._roll, self._pitch) else ControlMode.TORQUE
 
     # --- control ------------------------------------------------------------------------------------------
 
@@ -475,6 +481,12 @@ class Board:
         values = {"code": int(code), "joint": joint, "frame_id": frame_id, "count": min(self.error_count(code), 65535)}
         self._frames.append(self.codec.encode(self._error_message, values, self._now, sender=self.name))
         self._next_error_ns = self._now + self._error_gap_ns
+
+    @property
+    def ft_range(self) -> list[tuple[float, float]]:
+        """Ankle boards: the DBC range (min, max) of F_x, F_y, F_z [N], T_x, T_y, T_z [N·m]; a reading at a bound
+        counts as saturated."""
+        return self._ft_range
 
     def error_count(self, code: ErrorCode) -> int:
         """Occurrences of ``code`` since boot (also those whose ERROR report was rate-limited away)."""

@@ -34,6 +34,7 @@ from typing import Protocol
 import can
 import numpy as np
 
+from canbus.bus_faults import bus_faults_from_json
 from canbus.frame import Frame
 from canbus.lockstep_bus import BusPort, LockstepBuses
 from canbus.lockstep_clock import LockstepClock, LockstepError, yield_to_the_master
@@ -43,9 +44,11 @@ from canbus.telemetry import TelemetrySender
 from canbus.transport import TransportError, default_spec, open_bus, receive, send
 from firmware_emulator.bench_top import BenchTopDrives
 from firmware_emulator.board import SAMPLE_PERIOD_NS, Board, BoardConfig, BoardReport
+from firmware_emulator.board_faults import BoardFaults, board_faults_from_json
 from firmware_emulator.wiring import BoardSensors, BoardWiring, region_name
 
 LOG_TOPIC = "/log"
+FAULTS_TOPIC = "/faults"
 _INFO, _WARNING, _ERROR = 2, 3, 4  # foxglove.Log levels
 
 
@@ -66,6 +69,7 @@ class HostedBoard:
     board: Board
     wires: Wires
     step_ns: list[int] = field(default_factory=list)
+    faults: BoardFaults = field(default_factory=lambda: BoardFaults([]))
 
 
 @dataclass
@@ -94,6 +98,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         type=int,
         help="setpoint cycles without a setpoint before the safe state (default 5; more beside a slow host)",
     )
+    parser.add_argument("--faults", default="[]", help="board faults as JSON (firmware_emulator.board_faults)")
+    parser.add_argument("--bus-faults", default="[]", help="lockstep: bus faults as JSON (canbus.bus_faults)")
     args = parser.parse_args(argv)
     args.boards = list(dict.fromkeys(args.names + args.board))
     if not args.boards:
@@ -163,7 +169,8 @@ class BoardProcess:
                 wires = BoardWiring.attach(region_name(self.args.wiring_prefix, name), name)
             else:
                 wires = BenchTopDrives(name)
-            self.hosted.append(HostedBoard(Board(self.matrix, name, self._board_config()), wires))
+            faults = BoardFaults([f for f in board_faults_from_json(self.args.faults) if f.board == name])
+            self.hosted.append(HostedBoard(Board(self.matrix, name, self._board_config()), wires, faults=faults))
         for bus in dict.fromkeys(h.board.info.bus for h in self.hosted):
             self.buses[bus] = open_bus(self.spec, self.matrix.buses[bus].index, node=self.name)
 
@@ -182,7 +189,9 @@ class BoardProcess:
         for hosted in self.hosted:
             board = hosted.board
             start = time.perf_counter_ns()
-            out = board.step(t_ns, hosted.wires.read_sensors(), frames.get(board.info.bus, ()))
+            board, out = hosted.faults.step(board, t_ns, hosted.wires.read_sensors(), frames.get(board.info.bus, ()))
+            hosted.board = board
+            self._report_faults(hosted, log_time_ns - t_ns)
             if board.joints:
                 hosted.wires.write_commands(out.joint_torque, out.amplifier_enable, t_ns)
             hosted.step_ns.append(time.perf_counter_ns() - start)
@@ -193,13 +202,21 @@ class BoardProcess:
         self.stats.periods += 1
         return outgoing
 
+    def _report_faults(self, hosted: HostedBoard, epoch_ns: int) -> None:
+        """Fault starts and ends to the log (a fault still running when the run ends logs no end)."""
+        for event in hosted.faults.events:
+            self.telemetry.send(FAULTS_TOPIC, epoch_ns + event.t_ns, event.record())
+        hosted.faults.events = []
+
     def run_lockstep(self) -> None:
         yield_to_the_master()
         self.clock = LockstepClock(self.args.clock_socket, self.name)
         ports = [
             BusPort(b, self.matrix.buses[b].index, bus, self.matrix.buses[b].bitrate) for b, bus in self.buses.items()
         ]
-        buses = LockstepBuses(self.name, self.clock, ports, len(self.matrix.buses))
+        buses = LockstepBuses(
+            self.name, self.clock, ports, len(self.matrix.buses), faults=bus_faults_from_json(self.args.bus_faults)
+        )
         while (began := buses.begin_tick()) is not None:
             tick, deliveries = began
             frames: dict[str, list[Frame]] = defaultdict(list)

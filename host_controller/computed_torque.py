@@ -43,6 +43,13 @@ TX, TY = 3, 4
 #: Row weight of the rows held exactly (support, hinges, tasks other than COG x, y) in the least squares
 #: that gives everything but the foot torques: their residual is this factor² smaller than the COG rows'.
 HELD_ROW_WEIGHT = 1e4
+#: Relative singular-value cut of that least squares: in double support the closed chain through both feet has
+#: a direction (internal motion of the legs) ~1e-9 of the largest; a measured state slightly off the constraints
+#: must not turn it into mega-newton internal forces.
+LSTSQ_RCOND = 1e-7
+#: Singular values of G (COG acceleration per foot torque, ~1/(m·z_cog) ≈ 0.03 1/(kg·m)) below this are zero: in
+#: double support the load shift between the feet moves the COG and G vanishes up to rounding.
+G_RANK_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -168,9 +175,17 @@ class ComputedTorque:
     # --- solution -----------------------------------------------------------------------------------------
 
     def solve(
-        self, qpos: np.ndarray, qvel: np.ndarray, support: SupportPhase, task_acc: np.ndarray
+        self,
+        qpos: np.ndarray,
+        qvel: np.ndarray,
+        support: SupportPhase,
+        task_acc: np.ndarray,
+        left_share: float | None = None,
     ) -> ComputedTorqueResult:
-        """Torques for the commanded task acceleration `task_acc` (rows of `reference_task_acceleration`)."""
+        """Torques for the commanded task acceleration `task_acc` (rows of `reference_task_acceleration`).
+
+        ``left_share`` (double support): the share of the total normal force the left sole carries, held like
+        the constraints (see `load_share`); None: the least-norm split."""
         m, d = self.model, self.data
         feet = support_feet(support)
         d.qpos[:], d.qvel[:] = qpos, qvel
@@ -196,7 +211,13 @@ class ComputedTorque:
         weight[n_base:] = _wrench_weight(len(feet), self.torque_length)
         sub = row_weight[:, None] * k_mat[:, other_cols] / weight
         affine = row_weight[:, None] * np.column_stack((rhs, -k_mat[:, t_cols]))
-        sol = np.linalg.lstsq(sub, affine, rcond=None)[0] / weight[:, None]  # f_other = F0 + F1 t
+        if left_share is not None and len(feet) == 2:
+            split = np.zeros(other_cols.size)
+            fz_cols = np.searchsorted(other_cols, [n_base + 2, n_base + 8])
+            split[fz_cols] = HELD_ROW_WEIGHT * np.array([1.0 - left_share, -left_share]) / weight[fz_cols]
+            sub = np.vstack((sub, split))
+            affine = np.vstack((affine, np.zeros(affine.shape[1])))
+        sol = np.linalg.lstsq(sub, affine, rcond=LSTSQ_RCOND)[0] / weight[:, None]  # f_other = F0 + F1 t
         f0, f1 = sol[:, 0], sol[:, 1:]
         k_cog = k_mat[cog_rows]
         g_mat = k_cog[:, other_cols] @ f1 + k_cog[:, t_cols]  # COG x, y error: G t + g
@@ -241,6 +262,14 @@ class ComputedTorque:
         )
 
 
+def load_share(zmp: np.ndarray, left: np.ndarray, right: np.ndarray) -> float:
+    """Share of the normal force on the left sole that puts the ZMP (x, y) [m] where it is between the sole
+    centres ``left``, ``right``, without foot torques: the ZMP projected on the line between them, in [0, 1]."""
+    span = np.asarray(right[:2]) - np.asarray(left[:2])
+    along = float(np.dot(np.asarray(zmp[:2]) - left[:2], span) / max(float(np.dot(span, span)), 1e-12))
+    return float(np.clip(1.0 - along, 0.0, 1.0))
+
+
 def _lcp_matrices(
     g_mat: np.ndarray, g_vec: np.ndarray, f0: np.ndarray, f1: np.ndarray, t_weight: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -248,7 +277,7 @@ def _lcp_matrices(
     torques than COG rows), the weighted norm ½‖(f_other, t)‖² (f_other = f0 + f1 t, already weighted), so
     that without an active limit the COG rows are met exactly and the surplus torques are least."""
     _, s, vt = np.linalg.svd(g_mat)
-    rank = int(np.sum(s > 1e-6 * max(s[0], 1e-300)))
+    rank = int(np.sum(s > G_RANK_TOLERANCE))
     p_null = vt[rank:].T @ vt[rank:]
     hess = t_weight**2 * np.eye(g_mat.shape[1]) + f1.T @ f1
     return g_mat.T @ g_mat + p_null @ hess @ p_null, g_mat.T @ g_vec + p_null @ (f1.T @ f0)

@@ -5,7 +5,9 @@ every bus (the boards sample and answer with feedback), at ``compute_offset_ns``
 arrived, flags what did not (last value kept), runs the controller and sends the setpoints; the boards apply
 them before the next SYNC. Missing frames are counted per message over consecutive cycles; beyond
 ``stale_cycles_limit`` the host stops safely (every board to its safe state, ``HostState.SAFE_STOP``). The same
-happens when a board's heartbeat is lost. The host never blocks on a frame.
+happens when a board's heartbeat is lost or reports that the board left ENABLED (its watchdog, a fault, a
+reboot). In SAFE_STOP the host repeats DISABLE with its heartbeat while a board still reports ENABLED (the first
+one may have been lost on a faulty bus). The host never blocks on a frame.
 
 This module does no I/O: :class:`Host` takes delivered frames and the time, and returns frames to send and
 telemetry records; ``host_process`` connects it to the buses and the clock.
@@ -14,6 +16,7 @@ telemetry records; ``host_process`` connects it to the buses and the clock.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -34,7 +37,10 @@ class HostTiming:
     """Timing parameters of the host (virtual time in lockstep)."""
 
     compute_offset_ns: int = 1_200_000  # when in the cycle the host computes (all feedback is in by then)
-    modeled_compute_ns: int = 0  # extra computation time before the setpoints leave (the paper's 4 ms, issue 8)
+    # Computation time before a cycle's setpoints leave (the paper's 4 ms, issue 8). Modeled as latency: the host
+    # keeps its cycle, and each cycle's setpoints leave this long after its compute point (pipelined when longer
+    # than a cycle), so the boards get torques computed from the state of that much earlier.
+    modeled_compute_ns: int = 0
     stale_cycles_limit: int = 5  # consecutive cycles a message may be missing before the safe stop
     heartbeat_timeout_ns: int = 350 * MS  # board heartbeat lost ⇒ safe stop
     enable_timeout_ns: int = 2_000 * MS  # boards must report ENABLED within this
@@ -42,16 +48,21 @@ class HostTiming:
 
 @dataclass
 class JointSetpoints:
-    """Setpoints of the 17 joints in the matrix's joint order, and the boards' control mode."""
+    """Setpoints of the 17 joints in the matrix's joint order: position [rad], velocity [rad/s], torque [N·m]
+    (ANKLE_TORQUE: on ankle_roll and ankle_pitch the foot torques T_x, T_y of the sole, dbc/README.md)."""
 
     position: np.ndarray
     velocity: np.ndarray
     torque: np.ndarray
-    mode: ControlMode = ControlMode.POSITION
 
 
 class Controller(Protocol):
-    """A host control law: from the estimated state to joint setpoints, once per host cycle."""
+    """A host control law: from the estimated state to joint setpoints, once per host cycle.
+
+    ``mode``: the boards' control mode; a controller may set ``board_modes`` (board kind → mode) for kinds that
+    run another one (computed torque: joint boards TORQUE, ankle boards ANKLE_TORQUE); and
+    ``active_while_enabling = True`` to be started with the ENABLE command and asked for setpoints while the boards
+    come up (torque modes: the host's hold setpoints would drive no torque)."""
 
     mode: ControlMode
 
@@ -78,7 +89,7 @@ class HoldController:
     def setpoints(self, t_ns: int, state: RobotState) -> JointSetpoints:
         q = self._q if self._q is not None else state.q
         zero = np.zeros_like(q)
-        return JointSetpoints(q.copy(), zero, zero.copy(), self.mode)
+        return JointSetpoints(q.copy(), zero, zero.copy())
 
     @property
     def finished(self) -> bool:
@@ -116,10 +127,14 @@ class Host:
         self.reports: list[CycleReport] = []  # drained by the caller (telemetry)
         self.events: list[tuple[int, str]] = []  # drained by the caller
         self._enable_sent_ns: int | None = None
-        self._pending_setpoints: tuple[int, list[Frame]] | None = None
+        self._pending_setpoints: deque[tuple[int, list[Frame]]] = deque()
         self._setpoint_counter = 0
         self._heartbeat_counter = 0
         self._heartbeat_boards = {f"HEARTBEAT_{b.upper()}": b for b in matrix.boards}
+        modes = getattr(controller, "board_modes", {})
+        self.board_modes = {b.name: modes.get(b.kind, controller.mode) for b in matrix.boards.values()}
+        self._joint_modes = [self.board_modes[j.board] for j in matrix.joints.values()]
+        self._active_while_enabling = bool(getattr(controller, "active_while_enabling", False))
 
     # ---------------------------------------------------------------------------------------------------------
     def tick(self, t_ns: int, deliveries: list[Delivery]) -> list[Frame]:
@@ -134,9 +149,8 @@ class Host:
             out += self._cycle_start(t_ns)
         if phase == self.timing.compute_offset_ns and self.cycle >= 0:
             out += self._compute(t_ns)
-        if self._pending_setpoints is not None and t_ns >= self._pending_setpoints[0]:
-            out += self._pending_setpoints[1]
-            self._pending_setpoints = None
+        while self._pending_setpoints and t_ns >= self._pending_setpoints[0][0]:
+            out += self._pending_setpoints.popleft()[1]
         return out
 
     def _receive(self, delivery: Delivery) -> None:
@@ -165,6 +179,17 @@ class Host:
         values = {"command": int(command), "node": 0, "mode": int(mode)}
         return [codec.encode("NMT", values, sender="host") for codec in self.codecs.values()]
 
+    def _set_modes(self) -> list[Frame]:
+        """SET_MODE to every board at once, or per board when the controller runs kinds in different modes."""
+        if len(set(self.board_modes.values())) == 1:
+            return self._nmt(BoardCommand.SET_MODE, self.controller.mode)
+        frames = []
+        for name, mode in self.board_modes.items():
+            board = self.matrix.boards[name]
+            values = {"command": int(BoardCommand.SET_MODE), "node": board.node_id, "mode": int(mode)}
+            frames.append(self.codecs[board.bus].encode("NMT", values, sender="host"))
+        return frames
+
     def _network_management(self, t_ns: int) -> list[Frame]:
         boards = set(self.matrix.boards)
         if self.state is HostState.IDLE:
@@ -174,12 +199,15 @@ class Host:
                 self.state = HostState.ENABLING
                 self._enable_sent_ns = t_ns
                 self._event(t_ns, "all boards READY: SET_MODE and ENABLE")
-                return self._nmt(BoardCommand.SET_MODE, self.controller.mode) + self._nmt(BoardCommand.ENABLE)
+                if self._active_while_enabling:
+                    self.controller.start(t_ns, self.robot)
+                return self._set_modes() + self._nmt(BoardCommand.ENABLE)
             return []
         if self.state is HostState.ENABLING:
             if all(self.board_states.get(b) is BoardState.ENABLED for b in boards):
                 self.state = HostState.WALKING if getattr(self.controller, "walks", False) else HostState.STANDING
-                self.controller.start(t_ns, self.robot)
+                if not self._active_while_enabling:
+                    self.controller.start(t_ns, self.robot)
                 self._event(t_ns, "all boards ENABLED: controller started")
             elif t_ns - self._enable_sent_ns > self.timing.enable_timeout_ns:
                 not_enabled = sorted(b for b in boards if self.board_states.get(b) is not BoardState.ENABLED)
@@ -191,14 +219,21 @@ class Host:
             )
             if lost:
                 return self._safe_stop(t_ns, f"heartbeat lost: {', '.join(lost)}")
+            left = sorted(b for b in boards if self.board_states.get(b) is not BoardState.ENABLED)
+            if left:  # a board's own watchdog, a fault or a reboot took it out of ENABLED: the gait cannot go on
+                states = ", ".join(f"{b} {self.board_states[b].name}" for b in left)
+                return self._safe_stop(t_ns, f"board left ENABLED: {states}")
             if self.controller.finished and self.state is HostState.WALKING:
                 self.state = HostState.STANDING
                 self._event(t_ns, "gait finished: standing")
+        still_enabled = any(s is BoardState.ENABLED for s in self.board_states.values())
+        if self.state is HostState.SAFE_STOP and t_ns % HEARTBEAT_PERIOD_NS == 0 and still_enabled:
+            return self._nmt(BoardCommand.DISABLE)  # a DISABLE lost on a faulty bus: say it again
         return []
 
     def _safe_stop(self, t_ns: int, reason: str) -> list[Frame]:
         self.state = HostState.SAFE_STOP
-        self._pending_setpoints = None
+        self._pending_setpoints.clear()
         self._event(t_ns, f"SAFE STOP: {reason}")
         return self._nmt(BoardCommand.DISABLE)
 
@@ -212,12 +247,13 @@ class Host:
         if self.state is HostState.SAFE_STOP:
             return out
         started = time.perf_counter_ns()
-        setpoints = self.controller.setpoints(t_ns, self.robot) if self.state is not HostState.ENABLING else None
+        active = self.state is not HostState.ENABLING or self._active_while_enabling
+        setpoints = self.controller.setpoints(t_ns, self.robot) if active else None
         frames = self._setpoint_frames(setpoints)
         report.compute_ns = time.perf_counter_ns() - started
         report.reference = getattr(self.controller, "reference_record", lambda: None)()
         if self.timing.modeled_compute_ns:
-            self._pending_setpoints = (t_ns + self.timing.modeled_compute_ns, frames)
+            self._pending_setpoints.append((t_ns + self.timing.modeled_compute_ns, frames))
             return out
         return out + frames
 
@@ -253,15 +289,13 @@ class Host:
                 continue
             if setpoints is None:
                 values = {"position": self.robot.q[i], "velocity": 0.0, "torque": 0.0}
-                mode = self.controller.mode
             else:
                 values = {
                     "position": setpoints.position[i],
                     "velocity": setpoints.velocity[i],
                     "torque": setpoints.torque[i],
                 }
-                mode = setpoints.mode
-            values |= {"mode": int(mode), "counter": self._setpoint_counter}
+            values |= {"mode": int(self._joint_modes[i]), "counter": self._setpoint_counter}
             frames.append(self.codecs[joint.bus].encode(joint.setpoint, values, sender="host"))
         return frames
 

@@ -12,8 +12,9 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
+from canbus.bus_faults import BusFault, bus_faults_from_json
 from canbus.bus_timing import Delivery
 from canbus.lockstep_bus import BusPort, LockstepBuses
 from canbus.lockstep_clock import TICK_NS, LockstepClock, yield_to_the_master
@@ -21,6 +22,7 @@ from canbus.matrix import CommunicationMatrix
 from canbus.telemetry import TelemetrySender
 from canbus.transport import open_bus, receive, send
 from host_controller.host import Controller, HoldController, Host, HostTiming
+from host_controller.host_faults import HostFaults, host_faults_from_json
 
 LOG_INFO = 2
 
@@ -34,7 +36,12 @@ def make_controller(name: str, gait: dict) -> Controller:
         from host_controller.impedance_walk import ImpedanceWalkController
 
         return ImpedanceWalkController(GaitParameters(**gait))
-    raise ValueError(f"unknown controller {name!r} (known: hold, impedance)")
+    if name == "computed-torque":
+        from host_controller.computed_torque_walk import ComputedTorqueWalkController
+        from host_controller.gait_parameters import GaitParameters
+
+        return ComputedTorqueWalkController(GaitParameters(**gait))
+    raise ValueError(f"unknown controller {name!r} (known: hold, impedance, computed-torque)")
 
 
 def publish(host: Host, telemetry: TelemetrySender, epoch_ns: int = 0) -> None:
@@ -58,19 +65,39 @@ def publish(host: Host, telemetry: TelemetrySender, epoch_ns: int = 0) -> None:
     host.events.clear()
 
 
-def run_lockstep(host: Host, ports: list[BusPort], clock_socket: str, telemetry: TelemetrySender) -> None:
+def publish_faults(faults: HostFaults, telemetry: TelemetrySender, epoch_ns: int = 0) -> None:
+    """Fault starts and ends to the log's ``/faults`` channel."""
+    for event in faults.events:
+        telemetry.send("/faults", epoch_ns + event.t_ns, event.record())
+    faults.events.clear()
+
+
+def run_lockstep(
+    host: Host,
+    ports: list[BusPort],
+    clock_socket: str,
+    telemetry: TelemetrySender,
+    faults: HostFaults | None = None,
+    bus_faults: tuple[BusFault, ...] = (),
+) -> None:
     yield_to_the_master()
+    faults = faults or HostFaults(host, [])
     with LockstepClock(clock_socket, "host") as clock:
-        buses = LockstepBuses("host", clock, ports, len(host.matrix.buses))
+        buses = LockstepBuses("host", clock, ports, len(host.matrix.buses), faults=bus_faults)
         while (step := buses.begin_tick()) is not None:
             tick, deliveries = step
+            faults.before_tick(tick.t_ns)
             for frame in host.tick(tick.t_ns, deliveries):
                 buses.send(frame)
             publish(host, telemetry)
+            publish_faults(faults, telemetry)
             buses.end_tick()
 
 
-def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry: TelemetrySender) -> None:
+def run_realtime(
+    host: Host, ports: list[BusPort], duration_s: float, telemetry: TelemetrySender, faults: HostFaults | None = None
+) -> None:
+    faults = faults or HostFaults(host, [])
     stop = [False]
     signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
     start = time.monotonic_ns()
@@ -86,9 +113,11 @@ def run_realtime(host: Host, ports: list[BusPort], duration_s: float, telemetry:
         for port in ports:
             while (frame := receive(port.bus, port.name, 0.0)) is not None:
                 deliveries.append(Delivery(frame, t_ns, t_ns, t_ns))
+        faults.before_tick(t_ns)
         for frame in host.tick(t_ns, deliveries):
             send(ports[host.matrix.buses[frame.bus].index].bus, frame)
         publish(host, telemetry, epoch)
+        publish_faults(faults, telemetry, epoch)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -100,10 +129,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--telemetry", help="the logger's telemetry socket")
     ap.add_argument("--modeled-compute-ms", type=float, default=0.0)
     ap.add_argument("--gait", default="{}", help="gait parameters as JSON (the scenario's [gait] table)")
+    ap.add_argument("--stale-cycles-limit", type=int, help="cycles a frame may be missing before the safe stop")
+    ap.add_argument("--faults", default="[]", help="host faults as JSON (host_controller.host_faults)")
+    ap.add_argument("--bus-faults", default="[]", help="lockstep: bus faults as JSON (canbus.bus_faults)")
     args = ap.parse_args(argv)
     matrix = CommunicationMatrix.load()
     timing = HostTiming(modeled_compute_ns=round(args.modeled_compute_ms * 1e6))
+    if args.stale_cycles_limit:
+        timing = replace(timing, stale_cycles_limit=args.stale_cycles_limit)
     host = Host(matrix, make_controller(args.controller, json.loads(args.gait)), timing)
+    faults = HostFaults(host, host_faults_from_json(args.faults))
     ports = [
         BusPort(b.name, b.index, open_bus(args.transport, b.index, node="host"), b.bitrate)
         for b in matrix.buses.values()
@@ -111,9 +146,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     telemetry = TelemetrySender(args.telemetry, blocking=bool(args.clock_socket))
     try:
         if args.clock_socket:
-            run_lockstep(host, ports, args.clock_socket, telemetry)
+            run_lockstep(host, ports, args.clock_socket, telemetry, faults, bus_faults_from_json(args.bus_faults))
         else:
-            run_realtime(host, ports, args.duration, telemetry)
+            run_realtime(host, ports, args.duration, telemetry, faults)
     finally:
         publish(host, telemetry)
         telemetry.close()

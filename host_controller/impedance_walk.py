@@ -122,7 +122,7 @@ class ImpedanceWalkController:
             qd = np.array([s[1] for s in samples])
             ramp = Quintic(0.0, self.settle_s, BoundaryState(0.0), BoundaryState(1.0)).evaluate(t)[0]
             tau = ramp * self.stand_tau if self.feed_forward else np.zeros_like(q)
-            return JointSetpoints(q, qd, tau, self.mode)
+            return JointSetpoints(q, qd, tau)
         ref = self.reference.sample(min(t - self.settle_s, self.reference.end_time))
         self.last_reference = ref
         solution = self.ik.solve_reference(ref, dt=self.cycle_s)
@@ -130,7 +130,7 @@ class ImpedanceWalkController:
         tau = self._feed_forward(solution, ref) if self.feed_forward else np.zeros_like(q)
         if self.impedance:
             self._adapt(q, ref, state)
-        return JointSetpoints(q, qd, tau, self.mode)
+        return JointSetpoints(q, qd, tau)
 
     def _feed_forward(self, solution: IkSolution, ref: ReferenceState) -> np.ndarray:
         """Inverse dynamics of the IK motion (q̈ by differencing q̇ over the host cycle) with the planned support."""

@@ -17,6 +17,7 @@ from bench.plant.drive import GearFriction
 from bench.plant.harness import PlantRunner, PlantWiring
 from bench.plant.lockstep_master import LockstepMaster
 from bench.plant.plant import TICK_NS, Plant, PlantConfig
+from bench.plant.plant_faults import PlantFaults, plant_faults_from_json
 from bench.plant.sensors import SensorConfig
 from bench.plant.telemetry import PlantReporter
 from bench.plant.terrain import TerrainBox
@@ -56,6 +57,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         metavar="START,DURATION,FX,FY,FZ[,BODY]",
         help="external force [N, world] on BODY (default torso) from START for DURATION [s]; repeat",
     )
+    ap.add_argument("--faults", default="[]", help="plant faults as JSON (bench.plant.plant_faults)")
     return ap.parse_args(argv)
 
 
@@ -65,6 +67,19 @@ def apply_pushes(plant: Plant, specs: Sequence[str]) -> None:
         start, duration, fx, fy, fz = (float(v) for v in parts[:5])
         body = parts[5] if len(parts) > 5 else "torso"
         plant.push(body, (fx, fy, fz), round(duration * 1e9), start_ns=round(start * 1e9))
+
+
+class FaultReporter:
+    """A runner observer: applies the plant's faults each tick and sends their starts and ends to the log."""
+
+    def __init__(self, faults: PlantFaults, telemetry: TelemetrySender) -> None:
+        self.faults, self.telemetry = faults, telemetry
+
+    def __call__(self, plant: Plant) -> None:
+        self.faults.apply(plant)
+        for event in self.faults.events:
+            self.telemetry.send("/faults", event.t_ns, event.record())
+        self.faults.events.clear()
 
 
 def switch_off_gear_friction(plant: Plant) -> None:
@@ -82,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     plant = Plant(PlantConfig(seed=args.seed, sensors=sensors, terrain=terrain))
     hold = plant.reset_standing(args.knee)
     apply_pushes(plant, args.push)
+    faults = PlantFaults(plant, plant_faults_from_json(args.faults))
     if args.no_gear_friction:
         switch_off_gear_friction(plant)
     try:
@@ -103,7 +119,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 master,
                 hold if args.pd_hold else None,
                 record_every=args.record_every if args.record else 0,
-                observers=[PlantReporter(telemetry, args.progress, realtime=args.clock == "realtime"), *viewer],
+                observers=[
+                    FaultReporter(faults, telemetry),
+                    PlantReporter(telemetry, args.progress, realtime=args.clock == "realtime"),
+                    *viewer,
+                ],
                 crane=StartCrane(hold),
             )
             run = runner.run_lockstep if args.clock == "lockstep" else runner.run_realtime

@@ -1,6 +1,7 @@
 """The ankle board's foot torque loop through CAN (section III-C, Fig. 6): a scripted host sends a rectangular foot
 torque reference in ANKLE_TORQUE mode; the left foot stands on the MuJoCo plant, every other joint held by the
-plant's PD. And the swing foot: without load the ankle holds the setpoint position."""
+plant's PD, the knee (TORQUE in this mode) by the same PD's torque sent as its setpoint. And the swing foot:
+without load the ankle holds the setpoint position."""
 
 from __future__ import annotations
 
@@ -49,7 +50,8 @@ def run_foot_on_plant(duration: float = 0.7):
         if k >= start_k and t_ns % MATRIX.host_cycle_ns == 0:
             host.append(codec.encode("SYNC", {"cycle": k // 5 % 65536}))
             tx, ty = foot_torque_reference((k - start_k) * TICK_NS * 1e-9)
-            for joint, q, torque in zip(joints, standing, (0.0, ty, tx), strict=True):
+            knee = hold.torque(plant.joint_positions(), plant.joint_velocities())[JOINT_INDEX[joints[0]]]
+            for joint, q, torque in zip(joints, standing, (knee, ty, tx), strict=True):
                 values = {"position": q, "velocity": 0.0, "torque": torque, "mode": int(ControlMode.ANKLE_TORQUE)}
                 host.append(codec.encode(MATRIX.joints[joint].setpoint, values))
         out = board.step(t_ns, plant.sample_sensors().for_board(BOARD), inbox)

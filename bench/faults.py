@@ -1,0 +1,226 @@
+"""Faults as scenario entries: the ``[[fault]]`` tables of a scenario, validated, and split among the parts of
+the bench that apply them.
+
+Every entry has a ``kind``, a ``start`` and a ``duration`` [s] (simulated time) and the keys of its kind::
+
+    [[fault]]
+    kind = "drop"          # bus: drop | delay | duplicate | corrupt | babble | bus_off
+    bus = "can1"
+    ids = [0x183, 0x184]   # optional: only these identifiers (default: every frame of the bus)
+    share = 0.2            # drop, delay, duplicate, corrupt: share of the matching frames hit (default 1)
+    start = 1.0
+    duration = 0.5
+
+Bus faults (``delay_ms`` for delay; ``id``, ``period_us`` for babble) act in the bus timing model every node runs
+(:mod:`canbus.bus_faults`); board faults (``board_restart``, ``board_silent`` with ``board``; ``encoder_stuck``,
+``encoder_drift`` with ``joint`` and ``rate`` [rad/s]; ``ft_saturate``, ``ft_zero`` with ``board`` = an ankle
+board; ``imu_bias_jump`` with ``bias`` [rad/s ×3]) around the board's step (:mod:`firmware_emulator.board_faults`);
+``host_overrun`` (``delay_ms``) in the host (:mod:`host_controller.host_faults`); ``push`` (``force`` [N ×3],
+``body``) and ``ground_friction`` (``value`` = μ_t) in the plant (:mod:`bench.plant.plant_faults`). Whether a
+frame is hit depends on the scenario's seed only, so a run is reproducible. Each part logs every fault's start
+and end with its counts on the log's ``/faults`` channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.plant.plant_faults import PlantFault
+from bench.toml_config import ConfigError
+from bench.toml_config import integer as _integer
+from bench.toml_config import number as _number
+from canbus.bus_faults import BUS_FAULT_KINDS, BusFault
+from firmware_emulator.board_faults import BOARD_FAULT_KINDS, BoardFault
+from firmware_emulator.wiring import BOARD_FOOT, BOARD_JOINTS, BOARD_NAMES, IMU_BOARD, JOINT_NAMES
+from host_controller.host_faults import HostOverrun
+
+BUSES = ("can0", "can1", "can2", "can3", "can4")
+HOST_FAULT_KINDS = ("host_overrun",)
+PLANT_FAULT_KINDS = ("push", "ground_friction")
+FAULT_KINDS = BUS_FAULT_KINDS + BOARD_FAULT_KINDS + HOST_FAULT_KINDS + PLANT_FAULT_KINDS
+
+KEYS = {  # the keys each kind takes besides kind, start, duration (required ones first, see REQUIRED)
+    "drop": ("bus", "ids", "share"),
+    "delay": ("bus", "delay_ms", "ids", "share"),
+    "duplicate": ("bus", "ids", "share"),
+    "corrupt": ("bus", "ids", "share"),
+    "babble": ("bus", "id", "period_us"),
+    "bus_off": ("bus",),
+    "board_restart": ("board",),
+    "board_silent": ("board",),
+    "encoder_stuck": ("joint",),
+    "encoder_drift": ("joint", "rate"),
+    "ft_saturate": ("board",),
+    "ft_zero": ("board",),
+    "imu_bias_jump": ("bias",),
+    "host_overrun": ("delay_ms",),
+    "push": ("force", "body"),
+    "ground_friction": ("value",),
+}
+REQUIRED = {
+    "drop": ("bus",),
+    "delay": ("bus", "delay_ms"),
+    "duplicate": ("bus",),
+    "corrupt": ("bus",),
+    "babble": ("bus",),
+    "bus_off": ("bus",),
+    "board_restart": ("board",),
+    "board_silent": ("board",),
+    "encoder_stuck": ("joint",),
+    "encoder_drift": ("joint", "rate"),
+    "ft_saturate": ("board",),
+    "ft_zero": ("board",),
+    "imu_bias_jump": ("bias",),
+    "host_overrun": ("delay_ms",),
+    "push": ("force",),
+    "ground_friction": ("value",),
+}
+
+_VEC3 = {"type": "array", "items": _number(-1e4, 1e4, "component"), "minItems": 3, "maxItems": 3}
+FAULT_SCHEMA = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["kind", "start", "duration"],
+    "properties": {
+        "kind": {"enum": list(FAULT_KINDS)},
+        "start": _number(0, 3600, "when the fault starts [s, simulated]"),
+        "duration": _number(0.0004, 3600, "how long it lasts [s]"),
+        "bus": {"enum": list(BUSES)},
+        "ids": {"type": "array", "items": _integer(0, 0x7FF, "11-bit identifier"), "minItems": 1},
+        "share": _number(0.0, 1.0, "share of the matching frames hit"),
+        "delay_ms": _number(0.0, 1000.0, "extra delay [ms]"),
+        "id": _integer(0, 0x7FF, "the babbling node's identifier"),
+        "period_us": _number(10.0, 1e6, "the babbling node's period [µs] (default: back to back)"),
+        "board": {"enum": list(BOARD_NAMES)},
+        "joint": {"enum": list(JOINT_NAMES)},
+        "rate": _number(-10.0, 10.0, "encoder drift [rad/s]"),
+        "bias": {"type": "array", "items": _number(-5.0, 5.0, "gyro bias jump [rad/s]"), "minItems": 3, "maxItems": 3},
+        "force": _VEC3,
+        "body": {"type": "string", "minLength": 1},
+        "value": _number(0.01, 2.0, "ground friction coefficient μ_t"),
+    },
+    "allOf": [
+        {"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]}, "then": {"required": list(keys)}}
+        for kind, keys in REQUIRED.items()
+    ],
+}
+FAULT_ARRAY = {"type": "array", "items": FAULT_SCHEMA}
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One validated ``[[fault]]`` entry; ``index`` is its place in the scenario (names it in the log)."""
+
+    index: int
+    kind: str
+    start_s: float
+    duration_s: float
+    params: dict = field(default_factory=dict)
+
+    @property
+    def start_ns(self) -> int:
+        return round(self.start_s * 1e9)
+
+    @property
+    def end_ns(self) -> int:
+        return round((self.start_s + self.duration_s) * 1e9)
+
+    def describe(self) -> str:
+        """A short text for tables: kind and its target."""
+        p = self.params
+        target = p.get("bus") or p.get("board") or p.get("joint") or p.get("body") or ""
+        if self.kind == "imu_bias_jump":
+            target = IMU_BOARD
+        elif self.kind == "push":
+            target = p.get("body", "torso")
+        extra = ""
+        if "share" in p:
+            extra = f" {p['share']:.0%}"
+        elif "delay_ms" in p:
+            extra = f" {p['delay_ms']:g} ms"
+        elif "force" in p:
+            extra = f" {sum(v * v for v in p['force']) ** 0.5 * self.duration_s:.1f} N·s"
+        elif "value" in p:
+            extra = f" μ {p['value']:g}"
+        return f"{self.kind} {target}{extra}".strip()
+
+
+def parse(entries: list[dict], source: Path | str) -> tuple[FaultSpec, ...]:
+    """Typed specs of a scenario's (schema-validated) ``fault`` entries; raises :class:`ConfigError` for keys that
+    do not apply to a kind or a board that cannot have the fault."""
+    name = Path(source).name
+    specs = []
+    for i, entry in enumerate(entries):
+        kind = entry["kind"]
+        params = {k: v for k, v in entry.items() if k not in ("kind", "start", "duration")}
+        unused = sorted(set(params) - set(KEYS[kind]))
+        if unused:
+            raise ConfigError(
+                f"{name}: fault.{i}.{unused[0]}: does not apply to kind {kind!r} (its keys: {', '.join(KEYS[kind])})"
+            )
+        board = params.get("board")
+        if kind in ("ft_saturate", "ft_zero") and board not in BOARD_FOOT:
+            raise ConfigError(f"{name}: fault.{i}.board: {board!r} has no F/T sensor (one of {', '.join(BOARD_FOOT)})")
+        specs.append(FaultSpec(i, kind, float(entry["start"]), float(entry["duration"]), params))
+    return tuple(specs)
+
+
+def board_of_joint(joint: str) -> str:
+    return next(b for b, joints in BOARD_JOINTS.items() if joint in joints)
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    """A scenario's faults split by the part of the bench that applies them."""
+
+    bus: tuple[BusFault, ...] = ()
+    boards: dict[str, tuple[BoardFault, ...]] = field(default_factory=dict)
+    host: tuple[HostOverrun, ...] = ()
+    plant: tuple[PlantFault, ...] = ()
+
+    @classmethod
+    def build(cls, specs: tuple[FaultSpec, ...], seed: int) -> FaultPlan:
+        bus, boards, host, plant = [], {}, [], []
+        for s in specs:
+            p, start, end = s.params, s.start_ns, s.end_ns
+            if s.kind in BUS_FAULT_KINDS:
+                bus.append(
+                    BusFault(
+                        s.kind,
+                        p["bus"],
+                        start,
+                        end,
+                        index=s.index,
+                        seed=seed,
+                        share=float(p.get("share", 1.0)),
+                        ids=frozenset(p["ids"]) if "ids" in p else None,
+                        delay_ns=round(float(p.get("delay_ms", 0.0)) * 1e6),
+                        babble_id=int(p.get("id", 0x001)),
+                        period_ns=round(float(p.get("period_us", 0.0)) * 1e3),
+                    )
+                )
+            elif s.kind in BOARD_FAULT_KINDS:
+                board = p.get("board") or (board_of_joint(p["joint"]) if "joint" in p else IMU_BOARD)
+                fault = BoardFault(
+                    s.kind,
+                    board,
+                    start,
+                    end,
+                    index=s.index,
+                    joint=p.get("joint", ""),
+                    rate=float(p.get("rate", 0.0)),
+                    bias=tuple(float(v) for v in p.get("bias", (0.0, 0.0, 0.0))),
+                )
+                boards[board] = (*boards.get(board, ()), fault)
+            elif s.kind in HOST_FAULT_KINDS:
+                host.append(HostOverrun(start, end, round(float(p["delay_ms"]) * 1e6), s.index))
+            else:
+                force = tuple(float(v) for v in p.get("force", (0.0, 0.0, 0.0)))
+                plant.append(
+                    PlantFault(s.kind, start, end, s.index, force, p.get("body", "torso"), float(p.get("value", 0.8)))
+                )
+        return cls(tuple(bus), boards, tuple(host), tuple(plant))
+
+    def for_boards(self, names: list[str]) -> list[BoardFault]:
+        return [f for name in names for f in self.boards.get(name, ())]

@@ -1,0 +1,103 @@
+"""The host's estimate of the full configuration (qpos, qvel) of its model, from the CAN frames alone.
+
+Computed torque (eq. 8) needs the floating base too, which no sensor measures. It is put together from the
+joint angles of the encoder feedback and the supporting soles, which stand level where the plan put them (the
+planned footstep's position and yaw; feet do not turn or lift on the ground): the chain down to a supporting sole
+gives the base's pose (in double support the mean over both soles). The rates: joints from the encoder feedback,
+the base's angular velocity from the orientation sensor's gyros (section II-C, with the 85 Hz bandwidth whose
+delay the paper blames in section III-D), both made consistent with the soles standing still.
+
+Why the angles do not come from the orientation sensor as well: its filter aligns on the accelerometer while the
+robot settles on the start crane and is up to 0.09 rad off for seconds afterwards (τ of the complementary filter),
+which puts the estimated COG 8 cm off; through a sole on stiff pads (C_F ≈ 35 000 N·m/rad, eq. 15) the kinematic
+tilt is within about 1 mrad. The sole-compliance hinges are held at zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from host_controller.robot_model import RobotModel
+from host_controller.robot_state import RobotState
+
+
+def rotation_zyx(rpy: Sequence[float]) -> np.ndarray:
+    """R = Rz(ψ)·Ry(θ)·Rx(φ) of the Z-Y-X Euler angles (φ, θ, ψ) = (roll, pitch, yaw) [rad]."""
+    quat = np.empty(4)
+    mujoco.mju_euler2Quat(quat, np.asarray(rpy, dtype=float), "XYZ")  # extrinsic x, y, z = Rz·Ry·Rx
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    return mat.reshape(3, 3)
+
+
+def yaw_of(rot: np.ndarray) -> float:
+    return float(np.arctan2(rot[1, 0], rot[0, 0]))
+
+
+class FloatingBaseEstimate:
+    """qpos, qvel of the host model for the measured joints, the orientation sensor and the supporting soles."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = mujoco.MjData(self.model)
+        self._jac = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+
+    def estimate(self, state: RobotState, soles: dict[int, tuple[np.ndarray, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """``soles``: per supporting foot (0 left, 1 right) its planned sole-centre position (world) and yaw."""
+        r, m, d = self.robot, self.model, self.data
+        b = r.base_qpos_adr
+        d.qpos[:] = m.qpos0
+        d.qpos[r.qpos_adr] = state.q
+        d.qpos[b : b + 3] = 0.0
+        d.qpos[b + 3 : b + 7] = (1.0, 0.0, 0.0, 0.0)
+        mujoco.mj_kinematics(m, d)
+        feet = sorted(soles)
+        bases = [rotation_zyx((0.0, 0.0, soles[k][1])) @ d.site_xmat[r.sole_sites[k]].reshape(3, 3).T for k in feet]
+        mujoco.mju_mat2Quat(d.qpos[b + 3 : b + 7], _mean_rotation(bases).reshape(9))
+        mujoco.mj_kinematics(m, d)
+        offset = np.mean([soles[k][0] - d.site_xpos[r.sole_sites[k]] for k in feet], axis=0)
+        d.qpos[b : b + 3] = offset
+        qpos = d.qpos.copy()
+        return qpos, self._velocity(state, feet)
+
+    def _velocity(self, state: RobotState, feet: list[int]) -> np.ndarray:
+        """The measured rates — joints from the encoders, the base's angular velocity from the gyros (the torso's
+        body rates less the pelvis joint's) — made consistent with supporting soles that stand still: the
+        closest q̇ (base translation free) with J_sole q̇ = 0, since noise on two legs in double support
+        would otherwise ask the contact forces to pull the feet apart."""
+        r, m, d = self.robot, self.model, self.data
+        v = r.base_dof_adr
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        measured = np.zeros(m.nv)
+        measured[r.dof_adr] = state.qd
+        axis = d.xaxis[m.dof_jntid[r.dof_adr[12]]]
+        base = d.xmat[r.root_body].reshape(3, 3)
+        torso = d.xmat[r.torso_body].reshape(3, 3)
+        measured[v + 3 : v + 6] = base.T @ (torso @ state.rate - axis * state.qd[12])
+        moving = np.zeros(m.nv, dtype=bool)
+        moving[r.dof_adr] = moving[v : v + 6] = True
+        rows = []
+        for k in feet:
+            mujoco.mj_jacSite(m, d, self._jac, self._jacr, r.sole_sites[k])
+            rows += [self._jac[:, moving], self._jacr[:, moving]]
+        jac = np.vstack(rows)
+        weight = np.ones(int(moving.sum()))
+        weight[:3] = 1e-6  # the base's translation: not measured, it follows from the feet
+        inv_w = 1.0 / weight
+        x = measured[moving]
+        lagrange = np.linalg.lstsq((jac * inv_w) @ jac.T, jac @ x, rcond=1e-10)[0]
+        qvel = np.zeros(m.nv)
+        qvel[moving] = x - inv_w * (jac.T @ lagrange)
+        return qvel
+
+
+def _mean_rotation(rotations: list[np.ndarray]) -> np.ndarray:
+    """The rotation closest to the mean of ``rotations`` (polar decomposition; one of them: itself)."""
+    u, _, vt = np.linalg.svd(np.mean(rotations, axis=0))
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
