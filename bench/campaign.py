@@ -37,6 +37,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -386,7 +387,7 @@ def print_table(campaign: Campaign, rows: list[CampaignRow]) -> None:
             "yes" if r.log_intact else "NO",
             style=style,
         )
-    console = Console()
+    console = Console(width=None if sys.stdout.isatty() else 200)  # a log file gets the whole table
     console.print(table)
     t = CampaignTotals.of(rows)
     console.print(
