@@ -112,6 +112,34 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK if outcome.passed else EXIT_FAILED
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from bench.sweep import SWEEP_DIR, format_table, highest_stable, load, run_sweep, write_outputs
+
+    path = args.file or SWEEP_DIR / "paper.toml"
+    sweep = load(path)
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be at least 1, got {args.jobs}")
+    out = args.out or Path("out") / f"sweep-{time.strftime('%Y%m%d-%H%M%S')}"
+    print(f"sweep {sweep.name}: {len(sweep.trials())} trials on {args.jobs} workers")
+
+    def done(n, total, setting, result) -> None:
+        s = result.settings
+        verdict = "walked" if result.walked else ("fell" if result.fell else "too short")
+        print(
+            f"[{n}/{total}] {setting.label}: {s.controller} {s.speed * 3.6:.1f} km/h {verdict} "
+            f"({result.distance:.2f} of {result.planned:.2f} m, {result.wall_s:.0f} s)",
+            flush=True,
+        )
+
+    results = run_sweep(sweep, args.jobs, done)
+    data, plot = write_outputs(sweep, results, out)
+    print()
+    print("highest stable speed (every slower gait walked too):")
+    print(format_table(sweep, highest_stable(sweep, results)))
+    print(f"wrote {data} and {plot}")
+    return EXIT_OK
+
+
 def _campaign(args: argparse.Namespace) -> int:
     from bench.campaign import load, print_table, rows_json, run_campaign
 
@@ -365,6 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", type=Path, help="directory for the runs' scenarios and logs (out/campaign-<time>)")
     cmp.add_argument("--quiet", action="store_true", help="no progress lines")
     cmp.set_defaults(handler=_campaign)
+
+    swp = sub.add_parser("sweep", help="highest stable walking speed per controller as the loop's delays change")
+    swp.add_argument("file", type=Path, nargs="?", help="sweep TOML (default: bench/sweeps/paper.toml)")
+    swp.add_argument("--jobs", type=int, default=2, help="trials at a time, each its own process (2)")
+    swp.add_argument("--out", type=Path, help="directory for sweep.json and sweep.png (out/sweep-<time>)")
+    swp.set_defaults(handler=_sweep)
 
     tim = sub.add_parser("timing", help="bus load, periods, latencies and host timing of a log; check budgets")
     tim.add_argument("log", type=Path)

@@ -16,12 +16,13 @@ made the first step fall (with and without the 4 ms latency, 0.5–5 Hz, 2–5 %
 "Reproducing the paper"; the gear friction is then a disturbance the task-space law absorbs.
 
 The controller is active from the ENABLE command on: from the pose the robot stands in, its task values blend
-into the gait's standing reference over ``settle_s`` (fifth order), then the gait runs.
+into the gait's standing reference over ``settle_s`` (fifth order), then the gait runs. The support rows follow the
+plan, except that in a planned double support a foot without load is still treated as swinging (`_in_contact`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import mujoco
@@ -126,8 +127,9 @@ class ComputedTorqueWalkController:
 
     def setpoints(self, t_ns: int, state: RobotState) -> JointSetpoints:
         t = (t_ns - self._t0_ns) / 1e9
-        ref = self.reference.sample(min(max(t - self.settle_s, 0.0), self.reference.end_time))
-        self.last_reference = ref
+        planned = self.reference.sample(min(max(t - self.settle_s, 0.0), self.reference.end_time))
+        self.last_reference = planned
+        ref = _in_contact(planned, state) if t > self.settle_s else planned
         feet = support_feet(ref.support)
         soles = {k: self._planned_sole(ref, k) for k in feet}
         qpos, qvel = self.estimate.estimate(state, soles)
@@ -220,6 +222,19 @@ class ComputedTorqueWalkController:
         error = _rotation_error(rotation_zyx((0, 0, foot.yaw)), d.site_xmat[site])
         q = state.q[list(_ANKLES[k])] + pinv @ error
         return q, pinv @ np.array([0.0, 0.0, foot.yaw_rate])
+
+
+def _in_contact(ref: ReferenceState, state: RobotState) -> ReferenceState:
+    """The reference with the support the feet really give: in a planned double support a foot that carries no
+    load yet (a late touch-down) is still swinging toward its planned pose, which rigid support rows would
+    otherwise pretend it pushes from. Single supports are taken as planned (a late lift-off ends with the
+    swing rows)."""
+    if ref.support is not SupportPhase.DOUBLE:
+        return ref
+    left, right = state.feet["l"].loaded, state.feet["r"].loaded
+    if left == right:
+        return ref
+    return replace(ref, support=SupportPhase.LEFT if left else SupportPhase.RIGHT)
 
 
 def _rotation_error(goal: np.ndarray, current: np.ndarray) -> np.ndarray:

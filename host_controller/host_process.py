@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 import time
@@ -27,8 +28,9 @@ from host_controller.host_faults import HostFaults, host_faults_from_json
 LOG_INFO = 2
 
 
-def make_controller(name: str, gait: dict) -> Controller:
-    """The host control law named in the scenario (``[host] controller``), for its ``[gait]``."""
+def make_controller(name: str, gait: dict, latency_ms: float = 0.0) -> Controller:
+    """The host control law named in the scenario (``[host] controller``), for its ``[gait]``; ``latency_ms``:
+    the host's modeled computation latency (``[host] modeled_compute_ms``)."""
     if name == "hold":
         return HoldController()
     if name == "impedance":
@@ -40,7 +42,8 @@ def make_controller(name: str, gait: dict) -> Controller:
         from host_controller.computed_torque_walk import ComputedTorqueWalkController
         from host_controller.gait_parameters import GaitParameters
 
-        return ComputedTorqueWalkController(GaitParameters(**gait))
+        latency_cycles = math.ceil(latency_ms / 2.0 - 1e-9)  # host cycles of 2 ms (dbc/README.md)
+        return ComputedTorqueWalkController(GaitParameters(**gait), latency_cycles=latency_cycles)
     raise ValueError(f"unknown controller {name!r} (known: hold, impedance, computed-torque)")
 
 
@@ -137,7 +140,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     timing = HostTiming(modeled_compute_ns=round(args.modeled_compute_ms * 1e6))
     if args.stale_cycles_limit:
         timing = replace(timing, stale_cycles_limit=args.stale_cycles_limit)
-    host = Host(matrix, make_controller(args.controller, json.loads(args.gait)), timing)
+    controller = make_controller(args.controller, json.loads(args.gait), args.modeled_compute_ms)
+    host = Host(matrix, controller, timing)
     faults = HostFaults(host, host_faults_from_json(args.faults))
     ports = [
         BusPort(b.name, b.index, open_bus(args.transport, b.index, node="host"), b.bitrate)

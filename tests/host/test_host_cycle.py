@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
 from canbus.frame import Frame
@@ -133,3 +135,42 @@ def test_lost_heartbeat_stops_safely():
     _run(host, boards, 5 * 200)
     assert host.state is HostState.SAFE_STOP
     assert any("heartbeat lost: arm_r" in text for _, text in host.events)
+
+
+class TorqueModes(HoldController):
+    """A controller that runs the boards in computed torque's modes and is active while they come up."""
+
+    mode = ControlMode.TORQUE
+    board_modes = {"ankle": ControlMode.ANKLE_TORQUE}  # noqa: RUF012
+    active_while_enabling = True
+
+
+def test_set_mode_per_board_when_kinds_run_different_modes_and_setpoints_carry_their_board_mode():
+    controller = TorqueModes()
+    host, boards = Host(MATRIX, controller), ScriptedBoards()
+    sent = _run(host, boards, 5 * 20)
+    set_mode = {
+        s["node"]: s["mode"]
+        for s in (CODECS[f.bus].decode(f).signals for _, f in sent if _name(f) == "NMT")
+        if s["command"] == BoardCommand.SET_MODE
+    }
+    expected = {
+        b.node_id: (ControlMode.ANKLE_TORQUE if b.kind == "ankle" else ControlMode.TORQUE)
+        for b in MATRIX.boards.values()
+    }
+    assert set_mode == expected
+    for _, f in sent:
+        if _name(f).startswith("SETPOINT_"):
+            joint = next(j for j in MATRIX.joints.values() if j.setpoint == _name(f))
+            assert CODECS[f.bus].decode(f).signals["mode"] == expected[MATRIX.boards[joint.board].node_id]
+
+
+def test_modeled_compute_latency_delays_every_cycles_setpoints_by_that_much():
+    host, boards = Host(MATRIX, HoldController(), HostTiming(modeled_compute_ns=4_000_000)), ScriptedBoards()
+    sent = _run(host, boards, 5 * 30)
+    times = sorted({t for t, f in sent if _name(f) == "SETPOINT_KNEE_L"})
+    assert len(times) >= 10
+    assert all(t % 2_000_000 == host.timing.compute_offset_ns for t in times)  # 4 ms after a compute point
+    assert all(b - a == 2_000_000 for a, b in itertools.pairwise(times))  # one per cycle: pipelined
+    first_compute = min(r.t_ns for r in host.reports if r.state is not HostState.IDLE)
+    assert times[0] >= first_compute + 4_000_000
