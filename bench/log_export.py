@@ -41,6 +41,7 @@ FORMATS = {
 }
 RESOLUTION_NS = {".log": 1_000, ".asc": 1_000, ".blf": 1}  # of the file's timestamps; imports round to it
 HOST = "host"
+CLASSIC_CAN_BYTES = 8  # the bench log's raw frames (bench.mcap_log.FRAME_SCHEMA)
 
 
 class ExportError(ValueError):
@@ -145,6 +146,11 @@ def _write_import(
         if msg.is_error_frame or msg.is_remote_frame:
             counts.skipped += 1
             continue
+        if len(msg.data) > CLASSIC_CAN_BYTES:
+            raise ExportError(
+                f"{source}: a CAN FD frame of {len(msg.data)} bytes (id 0x{msg.arbitration_id:X}); the bench's buses "
+                f"are classic CAN 2.0B (at most {CLASSIC_CAN_BYTES} data bytes)"
+            )
         bus = _bus_of(msg.channel, bus_map, by_index, source)
         sender = senders.get((bus, msg.arbitration_id), "" if msg.is_rx else HOST)
         end_ns = _nanoseconds(msg.timestamp, RESOLUTION_NS[Path(source).suffix.lower()])

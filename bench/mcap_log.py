@@ -39,12 +39,12 @@ FRAME_SCHEMA = {
         "extended": {"type": "boolean"},
         "fd": {"type": "boolean"},
         "brs": {"type": "boolean"},
-        "dlc": {"type": "integer", "minimum": 0, "maximum": 64},
-        "data": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}},
+        "dlc": {"type": "integer", "minimum": 0, "maximum": 8, "description": "classic CAN 2.0B"},
+        "data": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}, "maxItems": 8},
         "direction": {"enum": ["host_tx", "host_rx"], "description": "seen from the central PC"},
         "sender": {"type": "string"},
-        "queued_ns": {"type": "integer", "description": "publish time: when the sender queued it"},
-        "start_ns": {"type": "integer", "description": "when it won arbitration"},
+        "queued_ns": {"type": "integer", "minimum": 0, "description": "publish time: when the sender queued it"},
+        "start_ns": {"type": "integer", "minimum": 0, "description": "when it won arbitration"},
     },
     "required": ["id", "extended", "fd", "brs", "dlc", "data", "direction", "sender", "queued_ns", "start_ns"],
     "additionalProperties": False,
@@ -81,10 +81,14 @@ class LogLevel(IntEnum):
 
 
 def message_schema(message: cantools.database.Message) -> dict:
-    """JSON schema of one DBC message's decoded signals (numbers, with unit, range and value table)."""
+    """JSON schema of one DBC message's decoded signals (numbers, with unit, range and value table); the bounds
+    are every value the signal's bits decode to."""
     properties = {}
     for s in message.signals:
-        prop: dict = {"type": "integer" if s.scale == 1 and s.offset == 0 and not s.is_float else "number"}
+        integral = type(s.scale) is int and type(s.offset) is int and s.scale == 1 and s.offset == 0
+        prop: dict = {"type": "integer" if integral and not s.is_float else "number"}
+        if not s.is_float:
+            prop["minimum"], prop["maximum"] = _decoded_range(s)
         description = " ".join(p for p in (s.unit or "", (s.comment or "")) if p)
         if description:
             prop["description"] = description
@@ -99,6 +103,14 @@ def message_schema(message: cantools.database.Message) -> dict:
         "properties": properties,
         "required": [s.name for s in message.signals],
     }
+
+
+def _decoded_range(signal: cantools.database.Signal) -> tuple[float, float]:
+    """(lowest, highest) value of the signal's raw range scaled as cantools decodes it (raw · scale + offset)."""
+    half = 1 << (signal.length - 1)
+    raw = (-half, half - 1) if signal.is_signed else (0, 2 * half - 1)
+    ends = [r * signal.scale + signal.offset for r in raw]
+    return min(ends), max(ends)
 
 
 @dataclass

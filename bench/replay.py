@@ -10,11 +10,9 @@ With ``loop`` the selection repeats; the next pass starts one median frame gap a
 
 from __future__ import annotations
 
-import tempfile
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import can
 import numpy as np
@@ -33,18 +31,8 @@ class ReplayError(ValueError):
 
 
 def log_matrix(log: BenchLogReader) -> CommunicationMatrix:
-    """The communication matrix of the DBC files attached to the log (the shipped one if it has none), so a
-    log is read with the matrix it was recorded with."""
-    dbcs = {name: data for name, data in log.attachments().items() if name.endswith(".dbc")}
-    if not dbcs:
-        return CommunicationMatrix.load()
-    with tempfile.TemporaryDirectory() as tmp:
-        paths = []
-        for name in sorted(dbcs):
-            path = Path(tmp) / name
-            path.write_bytes(dbcs[name])
-            paths.append(path)
-        return CommunicationMatrix.load(paths)
+    """The communication matrix of the DBC files attached to the log (the shipped one if it has none)."""
+    return log.matrix()
 
 
 def logged_deliveries(log: BenchLogReader, buses: Iterable[str] | None = None) -> list[Delivery]:

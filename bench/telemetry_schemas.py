@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from bench.mcap_log import LOG_SCHEMA
 
+QPOS_SIZE = 28  # johnnie.xml's nq: free base (position 3, quaternion 4), 17 joints, 2 sole hinges per foot
 _VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+_COUNT = {"type": "integer", "minimum": 0}
 _WRENCH = {
     "type": "object",
     "properties": {"force": _VEC3, "torque": _VEC3, "in_contact": {"type": "boolean"}},
-    "required": ["force", "torque"],
+    "required": ["force", "torque", "in_contact"],
 }
 
 SCHEMAS: dict[str, dict] = {
@@ -17,24 +19,24 @@ SCHEMAS: dict[str, dict] = {
         "type": "object",
         "title": "johnnie.HostCycle",
         "properties": {
-            "cycle": {"type": "integer"},
-            "t_ns": {"type": "integer", "description": "virtual time of the host's computation"},
+            "cycle": _COUNT,
+            "t_ns": {**_COUNT, "description": "virtual time of the host's computation"},
             "state": {"type": "string"},
-            "compute_ns": {"type": "integer", "description": "wall-clock compute time of the cycle"},
+            "compute_ns": {**_COUNT, "description": "wall-clock compute time of the cycle"},
             "stale": {"type": "array", "items": {"type": "string"}, "description": "messages missing this cycle"},
-            "stale_count": {"type": "integer"},
-            "late_frames": {"type": "integer"},
+            "stale_count": _COUNT,
+            "late_frames": _COUNT,
         },
-        "required": ["cycle", "t_ns", "state", "compute_ns", "stale", "stale_count"],
+        "required": ["cycle", "t_ns", "state", "compute_ns", "stale", "stale_count", "late_frames"],
     },
     "/timing/plant": {
         "type": "object",
         "title": "johnnie.PlantClock",
         "properties": {
-            "tick": {"type": "integer"},
-            "t_ns": {"type": "integer", "description": "virtual time"},
-            "wall_ns": {"type": "integer", "description": "wall time since the start"},
-            "late_ticks": {"type": "integer", "description": "realtime: ticks that overran their period"},
+            "tick": _COUNT,
+            "t_ns": {**_COUNT, "description": "virtual time"},
+            "wall_ns": {**_COUNT, "description": "wall time since the start"},
+            "late_ticks": {**_COUNT, "description": "realtime: ticks that overran their period"},
         },
         "required": ["tick", "t_ns", "wall_ns"],
     },
@@ -76,10 +78,20 @@ SCHEMAS: dict[str, dict] = {
             "com": _VEC3,
             "com_velocity": _VEC3,
             "zmp": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 2, "maxItems": 2},
-            "feet": {"type": "object", "properties": {"l": _WRENCH, "r": _WRENCH}},
-            "qpos": {"type": "array", "items": {"type": "number"}},
+            "feet": {"type": "object", "properties": {"l": _WRENCH, "r": _WRENCH}, "required": ["l", "r"]},
+            "qpos": {"type": "array", "items": {"type": "number"}, "minItems": QPOS_SIZE, "maxItems": QPOS_SIZE},
         },
-        "required": ["base_position", "base_quaternion", "com", "zmp", "feet"],
+        "required": [
+            "base_position",
+            "base_quaternion",
+            "base_linear_velocity",
+            "base_angular_velocity",
+            "com",
+            "com_velocity",
+            "zmp",
+            "feet",
+            "qpos",
+        ],
     },
 }
 

@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import jsonschema
+import mujoco
 import pytest
 
 from bench.log_reader import BenchLogReader, LogReadError
-from bench.mcap_log import BenchLog, LogLevel
+from bench.mcap_log import BenchLog, LogLevel, json_bytes, message_schema
+from bench.record_schema import RecordSchema
 from bench.recover import recover
+from bench.run import MODEL_PATH
+from bench.telemetry_schemas import QPOS_SIZE, SCHEMAS
 from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
 from canbus.matrix import CommunicationMatrix
 
 MATRIX = CommunicationMatrix.load()
+REFERENCE_LOG = Path(__file__).resolve().parents[1] / "reference_logs" / "stand.mcap"
+MISSING = object()  # a key left out of a record
 
 
 def _write_log(path, frames=50, finish=True, flush_interval_s=1.0):
@@ -94,3 +102,81 @@ def test_foreign_or_damaged_files_give_a_clear_error(tmp_path, content):
     with pytest.raises(LogReadError) as info:
         BenchLogReader(path)
     assert str(path) in str(info.value)
+
+
+# --- the reader checks every record against its channel's schema ----------------------------------------------
+def test_the_reference_log_reads_and_its_schemas_require_every_key_the_bench_writes():
+    """Every record of a real run passes, and each key in it is required: a record without it is refused by the
+    reader instead of failing with a KeyError in a command."""
+    reader = BenchLogReader(REFERENCE_LOG)
+    first = {}
+    for message in reader.messages():  # the whole log passes the checks
+        first.setdefault(message.topic, message.data)
+    assert {"/ground_truth", "/timing/host", "/timing/plant", "/log", "/can/can1/frames"} <= first.keys()
+    for topic, record in first.items():
+        _assert_keys_required(reader.schema(topic), record, topic)
+
+
+def _assert_keys_required(schema: dict, value, where: str) -> None:
+    if isinstance(value, dict):
+        assert value.keys() <= set(schema.get("required", ())), f"{where}: optional keys {value.keys()}"
+        for key, item in value.items():
+            _assert_keys_required(schema["properties"][key], item, f"{where}.{key}")
+    elif isinstance(value, list):
+        for item in value:
+            _assert_keys_required(schema["items"], item, f"{where}[]")
+
+
+def test_the_ground_truth_schema_has_the_model_s_qpos_length():
+    nq = mujoco.MjModel.from_xml_path(str(MODEL_PATH)).nq
+    qpos = SCHEMAS["/ground_truth"]["properties"]["qpos"]
+    assert qpos["minItems"] == qpos["maxItems"] == QPOS_SIZE == nq
+
+
+@pytest.mark.parametrize("fill", [0x00, 0xFF, 0x55, 0xAA])
+def test_every_decodable_payload_passes_its_message_schema(fill):
+    """The signal bounds of :func:`message_schema` hold every value the bits can decode to."""
+    for bus in MATRIX.buses.values():
+        for message in bus.db.messages:
+            signals = message.decode(bytes([fill]) * message.length, decode_choices=False, scaling=True)
+            assert RecordSchema(message_schema(message)).accepts(signals), (message.name, signals)
+
+
+@pytest.mark.parametrize(
+    ("changes", "error"),
+    [
+        ({"position": "0.1"}, "position: '0.1' is not of type 'number'"),
+        ({"position": math.nan}, "position: nan is not of type 'number'"),
+        ({"position": MISSING}, "record: 'position' is a required property"),
+    ],
+)
+def test_a_wrongly_shaped_record_names_file_channel_log_time_and_key(tmp_path, changes, error):
+    path = tmp_path / "bad.mcap"
+    log = BenchLog(path)
+    message = MATRIX.message("can1", "FEEDBACK_KNEE_L")
+    valid = {s.name: 0 for s in message.signals}
+    channel = log.channel("/can/can1/FEEDBACK_KNEE_L", "johnnie.FEEDBACK_KNEE_L", message_schema(message))
+    log.write(channel, 1_000, 1_000, json_bytes(valid))
+    bad = {k: v for k, v in {**valid, **changes}.items() if v is not MISSING}
+    log.write(channel, 2_500_000, 2_000_000, json_bytes(bad))
+    log.finish()
+    reader = BenchLogReader(path)
+    with pytest.raises(LogReadError) as info:
+        list(reader.messages())
+    assert str(info.value) == f"{path}: channel /can/can1/FEEDBACK_KNEE_L, log time 0.002500000 s: {error}"
+
+
+def test_a_channel_the_bench_does_not_write_is_refused(tmp_path):
+    path = tmp_path / "odd.mcap"
+    log = BenchLog(path)
+    for topic in ("/x/frames", "/can/can9/frames", "/can/can1/NO_SUCH_MESSAGE"):
+        log.write(log.channel(topic, "odd", {}), 0, 0, b"{}")
+    log.finish()
+    reader = BenchLogReader(path)
+    for topic, reason in (
+        ("/x/frames", "not one of the bench's channels"),
+        ("/can/can9/frames", "none of /can/<bus>/frames"),
+        ("/can/can1/NO_SUCH_MESSAGE", "no message 'NO_SUCH_MESSAGE' on can1"),
+    ):
+        with pytest.raises(LogReadError, match=reason):
+            list(reader.messages([topic]))

@@ -20,6 +20,17 @@ def bad_input_exit(capsys, argv: list[str]) -> str:
     return lines[0]
 
 
+def reader_commands(log: str, tmp) -> dict[str, list[str]]:
+    """Every command line that reads the bench log ``log`` (outputs under the directory ``tmp``), by name."""
+    return {
+        "timing": ["timing", log],
+        "render": ["render", log, "-o", str(tmp / "v.gif")],
+        "report": ["report", log, "-o", str(tmp / "report")],
+        "replay": ["replay", log, "--into", "host"],
+        "export": ["export", log, "-o", str(tmp / "out.log")],
+    }
+
+
 def toml_value(value) -> str:
     """``value`` as a TOML value (inline tables, arrays, JSON-escaped strings); no TOML writer is installed."""
     if isinstance(value, bool):
