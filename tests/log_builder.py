@@ -41,7 +41,6 @@ def write_knee_log(
     *,
     finish: bool = True,
     flush_every: int = 10,
-    flush_interval_s: float = 1.0,
     metadata: dict[str, str] | None = None,
     event: tuple[LogLevel, str] = (LogLevel.WARNING, "something happened"),
 ) -> BenchLog:
@@ -49,7 +48,7 @@ def write_knee_log(
     with their decoded signals, a chunk flushed after every ``flush_every`` frames, the can1 DBC attached, then
     ``event`` at 123 ns. The log is finished unless ``finish`` is False; the writer is returned either way."""
     codec = BusCodec(MATRIX.buses["can1"])
-    log = BenchLog(path, flush_interval_s=flush_interval_s)
+    log = BenchLog(path)
     log.metadata("bench", metadata or {"scenario": "test", "seed": "3"})
     log.attach("can1.dbc", MATRIX.buses["can1"].path.read_bytes(), "text/x-dbc")
     for i in range(frames):

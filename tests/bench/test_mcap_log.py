@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import jsonschema
 import mujoco
@@ -16,37 +15,14 @@ from bench.record_schema import RecordSchema
 from bench.recover import recover
 from bench.run import MODEL_PATH
 from bench.telemetry_schemas import QPOS_SIZE, SCHEMAS
-from canbus.bus_timing import Delivery
-from canbus.codec import BusCodec
-from canbus.matrix import CommunicationMatrix
+from tests.log_builder import MATRIX, REFERENCE_LOG, knee_position, write_knee_log
 
-MATRIX = CommunicationMatrix.load()
-REFERENCE_LOG = Path(__file__).resolve().parents[1] / "reference_logs" / "stand.mcap"
 MISSING = object()  # a key left out of a record
-
-
-def _write_log(path, frames=50, finish=True, flush_interval_s=1.0):
-    codec = BusCodec(MATRIX.buses["can1"])
-    log = BenchLog(path, flush_interval_s=flush_interval_s)
-    log.metadata("bench", {"scenario": "test", "seed": "3"})
-    log.attach("can1.dbc", MATRIX.buses["can1"].path.read_bytes(), "text/x-dbc")
-    for i in range(frames):
-        frame = codec.encode("FEEDBACK_KNEE_L", {"position": 0.001 * i, "velocity": 0.1, "status_enabled": 1})
-        delivery = Delivery(frame, 400_000 * i, 400_000 * i + 1000, 400_000 * i + 140_000)
-        log.frame(delivery, "shank_l")
-        decoded = codec.decode(frame)
-        log.decoded("can1", codec.message(decoded.name), decoded.signals, delivery)
-        if i % 10 == 0:
-            log.flush()
-    log.event(123, LogLevel.WARNING, "host", "something happened")
-    if finish:
-        log.finish()
-    return log
 
 
 def test_log_follows_the_conventions_and_validates_against_its_schemas(tmp_path):
     path = tmp_path / "run.mcap"
-    _write_log(path)
+    write_knee_log(path)
     reader = BenchLogReader(path)
     assert reader.metadata["bench"] == {"scenario": "test", "seed": "3"}
     assert "can1.dbc" in reader.attachments()
@@ -61,14 +37,14 @@ def test_log_follows_the_conventions_and_validates_against_its_schemas(tmp_path)
     assert frames[3].publish_time_ns == 3 * 400_000  # send time = queued
     assert frames[3].data["direction"] == "host_rx" and frames[3].data["sender"] == "shank_l"
     decoded = list(reader.messages(["/can/can1/FEEDBACK_KNEE_L"]))
-    assert decoded[10].data["position"] == pytest.approx(0.010, abs=1e-4)
+    assert decoded[10].data["position"] == pytest.approx(knee_position(10), abs=1e-4)
     (event,) = reader.messages(["/log"])
     assert event.data["level"] == int(LogLevel.WARNING) and event.data["message"] == "something happened"
 
 
 def test_a_killed_bench_leaves_a_log_that_recover_salvages(tmp_path):
     broken = tmp_path / "broken.mcap"
-    log = _write_log(broken, frames=100, finish=False)
+    log = write_knee_log(broken, frames=95, finish=False)  # the last 5 frames not flushed
     log._file.flush()  # what SIGKILL leaves: everything flushed so far, no summary
     size = broken.stat().st_size
     with open(broken, "r+b") as f:
@@ -80,16 +56,16 @@ def test_a_killed_bench_leaves_a_log_that_recover_salvages(tmp_path):
     assert not result.complete and result.attachments == 1
     reader = BenchLogReader(fixed)
     frames = list(reader.messages(["/can/can1/frames"]))
-    assert 80 <= len(frames) < 100  # everything up to the last flush (every 10 frames)
+    assert 80 <= len(frames) < 95  # everything up to the last flush (every 10 frames)
     assert [f.data["data"][0] for f in frames] == [
-        round(i * 0.001 / (3.14159265e-5)) & 0xFF for i in range(len(frames))
+        round(knee_position(i) / (3.14159265e-5)) & 0xFF for i in range(len(frames))
     ]
     assert reader.metadata["bench"]["scenario"] == "test"
 
 
 def test_recover_of_a_finished_log_loses_nothing(tmp_path):
     path, fixed = tmp_path / "ok.mcap", tmp_path / "copy.mcap"
-    _write_log(path)
+    write_knee_log(path)
     result = recover(path, fixed)
     assert result.complete and result.messages == 101
     assert BenchLogReader(fixed).message_counts() == BenchLogReader(path).message_counts()

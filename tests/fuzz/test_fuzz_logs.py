@@ -7,6 +7,7 @@ a cut log succeeds — that is its job.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -15,54 +16,30 @@ from mcap.writer import Writer
 
 from bench.cli import main
 from bench.log_reader import MCAP_MAGIC, BenchLogReader, LogReadError
-from bench.mcap_log import BenchLog, LogLevel
-from canbus.bus_timing import Delivery
-from canbus.codec import BusCodec
-from canbus.matrix import CommunicationMatrix
-from tests.fuzz import bad_input_exit
+from bench.mcap_log import LogLevel
+from tests.fuzz import bad_input_exit, reader_commands
+from tests.log_builder import write_knee_log
 
 FUZZ = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-
-
-def _commands(log: str, tmp) -> list[list[str]]:
-    return [
-        ["timing", log],
-        ["render", log, "-o", str(tmp / "v.gif")],
-        ["report", log, "-o", str(tmp / "report")],
-        ["replay", log, "--into", "host"],
-        ["export", log, "-o", str(tmp / "out.log")],
-    ]
+COMMANDS = sorted(reader_commands("log", Path()))  # their names
 
 
 @pytest.fixture(scope="module")
 def small_log(tmp_path_factory) -> bytes:
     """The bytes of a small finished bench log: frames, decoded signals, an event, a flush every 10 frames."""
-    matrix = CommunicationMatrix.load()
-    codec = BusCodec(matrix.buses["can1"])
     path = tmp_path_factory.mktemp("log") / "small.mcap"
-    log = BenchLog(path)
-    log.metadata("bench", {"scenario": "stand", "seed": "0"})
-    for i in range(40):
-        frame = codec.encode("FEEDBACK_KNEE_L", {"position": 0.001 * i, "velocity": 0.1, "status_enabled": 1})
-        delivery = Delivery(frame, 400_000 * i, 400_000 * i + 1000, 400_000 * i + 140_000)
-        log.frame(delivery, "shank_l")
-        decoded = codec.decode(frame)
-        log.decoded("can1", codec.message(decoded.name), decoded.signals, delivery)
-        if i % 10 == 9:
-            log.flush()
-    log.event(123, LogLevel.INFO, "host", "fuzz")
-    log.finish()
+    write_knee_log(path, 40, metadata={"scenario": "stand", "seed": "0"}, event=(LogLevel.INFO, "fuzz"))
     return path.read_bytes()
 
 
 @FUZZ
-@given(cut=st.floats(0.0, 1.0, exclude_max=True), command=st.integers(0, 4))
+@given(cut=st.floats(0.0, 1.0, exclude_max=True), command=st.sampled_from(COMMANDS))
 def test_a_cut_log_exits_2_for_readers_and_recovers(tmp_path, capsys, small_log, cut, command):
     path = tmp_path / "cut.mcap"
     path.write_bytes(small_log[: int(cut * len(small_log))])
     with pytest.raises(LogReadError, match=r"cut\.mcap"):
         BenchLogReader(path)
-    bad_input_exit(capsys, _commands(str(path), tmp_path)[command])
+    bad_input_exit(capsys, reader_commands(str(path), tmp_path)[command])
     if path.stat().st_size >= len(MCAP_MAGIC):
         assert main(["recover", str(path), "-o", str(tmp_path / "fixed.mcap")]) == 0
         BenchLogReader(tmp_path / "fixed.mcap")  # the salvaged log reads back
@@ -75,7 +52,7 @@ def test_a_cut_log_exits_2_for_readers_and_recovers(tmp_path, capsys, small_log,
 def test_random_bytes_exit_2_for_every_reader(tmp_path, capsys, data):
     path = tmp_path / "random.mcap"
     path.write_bytes(data)
-    for argv in _commands(str(path), tmp_path):
+    for argv in reader_commands(str(path), tmp_path).values():
         bad_input_exit(capsys, argv)
     capsys.readouterr()
     code = main(["recover", str(path), "-o", str(tmp_path / "fixed.mcap")])  # never a traceback
@@ -94,7 +71,7 @@ def test_random_bytes_exit_2_for_every_reader(tmp_path, capsys, data):
         ).map(lambda v: json.dumps(v).encode()),
     ),
     library=st.sampled_from(["someone else", "", "mcap go v1"]),
-    command=st.integers(0, 4),
+    command=st.sampled_from(COMMANDS),
 )
 def test_a_foreign_mcap_exits_2(tmp_path, capsys, topic, payload, library, command):
     """A finished MCAP of another program on the bench's topics, with payloads of any shape."""
@@ -107,12 +84,12 @@ def test_a_foreign_mcap_exits_2(tmp_path, capsys, topic, payload, library, comma
         for i in range(3):
             writer.add_message(channel, i * 1000, payload, i * 1000)
         writer.finish()
-    assert "not a bench log" in bad_input_exit(capsys, _commands(str(path), tmp_path)[command])
+    assert "not a bench log" in bad_input_exit(capsys, reader_commands(str(path), tmp_path)[command])
 
 
 @pytest.mark.parametrize("content", [b"", MCAP_MAGIC, b"\x00" * 64], ids=["empty", "magic-only", "zeros"])
 def test_degenerate_files_exit_2(tmp_path, capsys, content):
     path = tmp_path / "degenerate.mcap"
     path.write_bytes(content)
-    for argv in _commands(str(path), tmp_path):
+    for argv in reader_commands(str(path), tmp_path).values():
         assert "degenerate.mcap" in bad_input_exit(capsys, argv)
