@@ -11,13 +11,9 @@ puts the reference ZMP between them (`computed_torque.load_share`), so that the 
 the model cannot place reliably, move the COG (own design; the paper does not say).
 
 ``friction_observer``: the joint disturbance observer of section III-D (:mod:`joint_disturbance_observer`;
-``latency_cycles``: the host's computation latency in cycles, for its timing). Off by default: on the bench it
-made the first step fall (with and without the 4 ms latency, 0.5–5 Hz, 2–5 % of tau_max), see the README's
-"Reproducing the paper"; the gear friction is then a disturbance the task-space law absorbs.
-
-The controller is active from the ENABLE command on: from the pose the robot stands in, its task values blend
-into the gait's standing reference over ``settle_s`` (fifth order), then the gait runs. The support rows follow the
-plan, except that in a planned double support a foot without load is still treated as swinging (`_in_contact`).
+``latency_cycles``: the host's computation latency in cycles, for its timing). Measured on the bench (6 steps at
+1.2 km/h, 4 ms latency, noise and gear friction on, seeds 1 and 2): with it the RMS error of the COM against the
+reference is 2.37/2.36 cm frontal and 0.88/0.92 cm lateral, without 2.86/2.67 and 0.77/0.73 cm.
 """
 
 from __future__ import annotations
@@ -76,7 +72,7 @@ class ComputedTorqueWalkController:
         settle_s: float = 1.0,
         cycle_s: float = 0.002,
         gains: ComputedTorqueGains | None = None,
-        friction_observer: bool = False,
+        friction_observer: bool = True,
         latency_cycles: int = 0,
     ) -> None:
         self.gait = gait
