@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import sys
 import time
 from collections.abc import Callable
@@ -50,6 +49,7 @@ from bench.faults import FAULT_SCHEMA, parse
 from bench.toml_config import ConfigError, load_toml
 from bench.toml_config import integer as _integer
 from bench.toml_config import number as _number
+from canbus.host_local_udp import free_port_range
 
 OUTCOMES = ("survived", "safe_stop", "fell")
 FELL_BELOW_M = 0.6  # as bench.run_summary
@@ -207,35 +207,12 @@ def load(path: Path, out_dir: Path) -> Campaign:
     return Campaign(raw["name"], Path(path), tuple(jobs))
 
 
-def free_udp_ports(count: int = BUS_PORTS) -> int:
-    """A base port with ``count`` consecutive free UDP ports (each checked by binding it)."""
-    for _ in range(200):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("", 0))
-            base = probe.getsockname()[1]
-        if base + count > 65000:
-            continue
-        socks: list[socket.socket] = []
-        try:
-            for port in range(base, base + count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range")
-
-
 def run_job(job: CampaignJob) -> CampaignRow:
     """One campaign run (in a worker process): the bench, then the judgement from its log."""
     from bench.run import BenchError, BenchRun, RunOptions
 
     started = time.monotonic()
-    transport = f"udp:239.74.{164 + os.getpid() % 8}.{1 + os.getpid() % 250}:{free_udp_ports()}"
+    transport = f"udp:239.74.{164 + os.getpid() % 8}.{1 + os.getpid() % 250}:{free_port_range(BUS_PORTS)}"
     options = RunOptions(
         scenarios.load(job.scenario_path),
         transport,

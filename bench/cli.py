@@ -7,6 +7,7 @@ Every subcommand returns an exit code: 0 success, 1 a check failed (a budget, a 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -88,6 +89,8 @@ def _run(args: argparse.Namespace) -> int:
     from bench.run_report import print_outcome, progress_bar
 
     scenario = scenarios.load(args.scenario)
+    if args.controller:  # the log's metadata names the controller that ran (the scenario text is the file's)
+        scenario = dataclasses.replace(scenario, host=scenario.host | {"controller": args.controller})
     transport = str(TransportSpec.parse(args.transport or default_spec(len(CommunicationMatrix.load().buses))))
     out = args.out or Path("out") / f"{scenario.name}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -381,6 +384,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--clock", choices=("lockstep", "realtime"), help="default: the scenario's (lockstep)")
     run.add_argument("--duration", type=_positive_float, help="simulated seconds (default: the scenario's)")
     run.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+    run.add_argument(
+        "--controller",
+        choices=("hold", "impedance", "computed-torque"),
+        help="host control law (default: the scenario's [host] controller; walking scenarios: impedance)",
+    )
     run.add_argument("--out", type=Path, help="MCAP log (default: out/<scenario>-<time>.mcap)")
     run.add_argument("--boards-per-process", type=int, default=1, help="host several boards per process")
     run.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -222,6 +222,7 @@ class BenchRun:
         o = self.options
         return {
             "scenario": o.scenario.name,
+            "controller": o.scenario.controller,
             "seed": str(o.run_seed),
             "clock": o.clock,
             "transport": o.transport,

@@ -5,7 +5,10 @@ inverse kinematics; every `stride`-th of them (a few hundred states) is timed, w
 as the command. The paper needed 4 ms on a Pentium III 800 MHz.
 
 Prints: time per cycle (median, 99th percentile, max) [ms], per support phase too, and how often an eq. 4
-limit was active. Run: ``.venv/bin/python benchmarks/computed_torque_timing.py [n_steps] [stride]``.
+limit was active. Then the whole controller cycle as the host runs it in a walk (floating-base estimate, eq. 9,
+eq. 12-14, the disturbance observer, setpoint frames: the host's ``compute_ns`` per cycle) over a 2-step
+computed-torque walk at 1.2 km/h on the in-process harness.
+Run: ``.venv/bin/python benchmarks/computed_torque_timing.py [n_steps] [stride]``.
 """
 
 from __future__ import annotations
@@ -53,6 +56,25 @@ def main() -> None:
         ms = np.array(v) * 1e3
         print(f"{phase:8s}: median {np.median(ms):.3f} ms, max {ms.max():.3f} ms ({ms.size} states)")
     print(f"eq. 4 limit active in {limited} of {every.size} states; paper: 4 ms on a Pentium III 800 MHz")
+    host_cycle()
+
+
+def host_cycle() -> None:
+    from bench.in_process import InProcessBench
+    from canbus.matrix import CommunicationMatrix
+    from host_controller.computed_torque_walk import ComputedTorqueWalkController
+    from host_controller.host import Host
+
+    gait = GaitParameters(speed=0.333, step_length=0.35, n_steps=2)
+    controller = ComputedTorqueWalkController(gait)
+    host = Host(CommunicationMatrix.load(), controller)
+    bench = InProcessBench(host, knee=float(InverseKinematics().stand(gait).q[3]))
+    bench.run(0.25 + controller.settle_s + controller.reference.end_time)
+    ms = np.array([r.compute_ns for r in host.reports if r.compute_ns]) * 1e-6
+    print(
+        f"host cycle of the computed-torque walk ({ms.size} cycles): median {np.median(ms):.3f} ms, "
+        f"p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -188,3 +188,27 @@ class HostLocalUdpBus(UdpMulticastBus):
                 return msg, filtered
             if deadline is not None and time.monotonic() >= deadline:
                 return None, filtered
+
+
+def free_port_range(count: int = 8) -> int:
+    """A base port with ``count`` consecutive free UDP ports (each checked by binding it), for a private bench
+    on the fallback (tests, campaign runs side by side)."""
+    for _ in range(200):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("", 0))
+            base = probe.getsockname()[1]
+        if base + count > 65000:
+            continue
+        socks: list[socket.socket] = []
+        try:
+            for port in range(base, base + count):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(sock)
+                sock.bind(("", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sock in socks:
+                sock.close()
+    raise RuntimeError("no free UDP port range")

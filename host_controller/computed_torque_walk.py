@@ -111,15 +111,7 @@ class ComputedTorqueWalkController:
 
     def reference_record(self) -> dict | None:
         ref = self.last_reference
-        if ref is None:
-            return None
-        return {
-            "cog": [float(v) for v in ref.cog_position],
-            "zmp": [float(v) for v in ref.zmp],
-            "left_foot": [float(v) for v in ref.left_foot.position],
-            "right_foot": [float(v) for v in ref.right_foot.position],
-            "support": ref.support.name,
-        }
+        return None if ref is None else ref.record()
 
     def setpoints(self, t_ns: int, state: RobotState) -> JointSetpoints:
         t = (t_ns - self._t0_ns) / 1e9

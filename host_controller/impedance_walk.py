@@ -101,15 +101,7 @@ class ImpedanceWalkController:
     def reference_record(self) -> dict | None:
         """The last cycle's references for the log (``/host/reference``): COG, ZMP, feet, support phase."""
         ref = getattr(self, "last_reference", None)
-        if ref is None:
-            return None
-        return {
-            "cog": [float(v) for v in ref.cog_position],
-            "zmp": [float(v) for v in ref.zmp],
-            "left_foot": [float(v) for v in ref.left_foot.position],
-            "right_foot": [float(v) for v in ref.right_foot.position],
-            "support": ref.support.name,
-        }
+        return None if ref is None else ref.record()
 
     def gait_done(self, t_ns: int) -> bool:
         return (t_ns - self._t0_ns) / 1e9 > self.settle_s + self.reference.end_time

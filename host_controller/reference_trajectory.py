@@ -90,6 +90,16 @@ class ReferenceState:
     phase_time: float
     phase_duration: float
 
+    def record(self) -> dict:
+        """The references the host logs each cycle (``/host/reference``): COG, ZMP, both soles, support phase."""
+        return {
+            "cog": [float(v) for v in self.cog_position],
+            "zmp": [float(v) for v in self.zmp],
+            "left_foot": [float(v) for v in self.left_foot.position],
+            "right_foot": [float(v) for v in self.right_foot.position],
+            "support": self.support.name,
+        }
+
     @property
     def swing_foot(self) -> FootReference | None:
         """The foot swinging forward (x_Fs, φ_Fs of x_ref), None in double support."""

@@ -9,6 +9,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering without a displ
 
 import pytest
 
+from canbus.host_local_udp import free_port_range
+
 HAS_AF_CAN = False
 if hasattr(socket, "AF_CAN"):
     try:
@@ -25,30 +27,7 @@ def needs_socketcan(test):
     return pytest.mark.socketcan(skip(test))
 
 
-def free_udp_port_base(count: int = 8) -> int:
-    """A base port with ``count`` consecutive free UDP ports (checked by binding each)."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("", 0))
-            base = probe.getsockname()[1]
-        if base + count > 65000:
-            continue
-        try:
-            socks = []
-            for port in range(base, base + count):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range")
-
-
 @pytest.fixture
 def udp_spec() -> str:
     """A host-local fallback spec on a private port range (group fixed, ports unique to this test)."""
-    return f"udp:239.74.163.{10 + os.getpid() % 200}:{free_udp_port_base()}"
+    return f"udp:239.74.163.{10 + os.getpid() % 200}:{free_port_range()}"

@@ -2,8 +2,6 @@
 steps and its 4 ms of computation, boards in torque mode (ankle boards tracking T_x, T_y), sensor noise and gear
 friction on; judged from the plant's ground truth."""
 
-import numpy as np
-
 from bench.in_process import InProcessBench
 from canbus.matrix import CommunicationMatrix
 from canbus.protocol import BoardState, ControlMode, HostState
@@ -12,6 +10,8 @@ from host_controller.gait_parameters import GaitParameters
 from host_controller.host import Host, HostTiming
 from host_controller.inverse_kinematics import InverseKinematics
 
+from .walking import watch_walk
+
 
 def test_two_steps_at_the_papers_speed_and_delays_walk_forward_and_stop_upright() -> None:
     gait = GaitParameters(speed=0.333, step_length=0.35, n_steps=2)
@@ -19,14 +19,8 @@ def test_two_steps_at_the_papers_speed_and_delays_walk_forward_and_stop_upright(
     host = Host(CommunicationMatrix.load(), controller, HostTiming(modeled_compute_ns=4_000_000))
     bench = InProcessBench(host, knee=float(InverseKinematics().stand(gait).q[3]))
     end_s = 0.25 + controller.settle_s + controller.reference.end_time + 0.5
-    lowest, widest, limited = np.inf, 0.0, 0
-    while bench.plant.t_ns < end_s * 1e9:
-        for _ in range(25):
-            bench.tick()
-        gt = bench.plant.ground_truth()
-        lowest = min(lowest, gt.base_position[2])
-        widest = max(widest, abs(gt.com[1]))
-        limited += int(controller.last_limited.any())
+    limited = []
+    lowest, widest = watch_walk(bench, end_s, lambda: limited.append(controller.last_limited.any()))
     gt = bench.plant.ground_truth()
     assert host.state is HostState.WALKING, host.events  # no safe stop
     assert controller.gait_done(bench.plant.t_ns)
@@ -37,4 +31,4 @@ def test_two_steps_at_the_papers_speed_and_delays_walk_forward_and_stop_upright(
     assert abs(gt.com[0] - 2 * gait.step_length) < 0.1  # planned: 2 × 0.35 m
     assert widest < 0.12  # lateral sway only
     assert min(gt.feet["l"].force[2], gt.feet["r"].force[2]) > 100.0  # standing on both feet
-    assert limited > 0  # the eq. 4 limits were reached at times and handled (eq. 13-14)
+    assert any(limited)  # the eq. 4 limits were reached at times and handled (eq. 13-14)

@@ -1,14 +1,14 @@
 """A short walk of the impedance controller on the in-process lockstep harness (plant, all eight boards, host,
 every frame through the CAN timing models), judged from the plant's ground truth."""
 
-import numpy as np
-
 from bench.in_process import InProcessBench
 from canbus.matrix import CommunicationMatrix
 from canbus.protocol import HostState
 from host_controller.gait_parameters import GaitParameters
 from host_controller.host import Host
 from host_controller.impedance_walk import ImpedanceWalkController
+
+from .walking import watch_walk
 
 
 def test_two_fast_steps_walk_forward_and_stop_upright() -> None:
@@ -17,13 +17,7 @@ def test_two_fast_steps_walk_forward_and_stop_upright() -> None:
     host = Host(CommunicationMatrix.load(), controller)
     bench = InProcessBench(host, knee=float(controller.stand_q[3]))
     end_s = controller.settle_s + controller.reference.end_time + 0.6
-    lowest, widest = np.inf, 0.0
-    while bench.plant.t_ns < end_s * 1e9:
-        for _ in range(25):
-            bench.tick()
-        gt = bench.plant.ground_truth()
-        lowest = min(lowest, gt.base_position[2])
-        widest = max(widest, abs(gt.com[1]))
+    lowest, widest = watch_walk(bench, end_s)
     gt = bench.plant.ground_truth()
     assert host.state is HostState.WALKING  # no safe stop; the controller stands on after the gait
     assert controller.gait_done(bench.plant.t_ns)
