@@ -40,41 +40,23 @@ HOST_FAULT_KINDS = ("host_overrun",)
 PLANT_FAULT_KINDS = ("push", "ground_friction")
 FAULT_KINDS = BUS_FAULT_KINDS + BOARD_FAULT_KINDS + HOST_FAULT_KINDS + PLANT_FAULT_KINDS
 
-KEYS = {  # the keys each kind takes besides kind, start, duration (required ones first, see REQUIRED)
-    "drop": ("bus", "ids", "share"),
-    "delay": ("bus", "delay_ms", "ids", "share"),
-    "duplicate": ("bus", "ids", "share"),
-    "corrupt": ("bus", "ids", "share"),
-    "babble": ("bus", "id", "period_us"),
-    "bus_off": ("bus",),
-    "board_restart": ("board",),
-    "board_silent": ("board",),
-    "encoder_stuck": ("joint",),
-    "encoder_drift": ("joint", "rate"),
-    "ft_saturate": ("board",),
-    "ft_zero": ("board",),
-    "imu_bias_jump": ("bias",),
-    "host_overrun": ("delay_ms",),
-    "push": ("force", "body"),
-    "ground_friction": ("value",),
-}
-REQUIRED = {
-    "drop": ("bus",),
-    "delay": ("bus", "delay_ms"),
-    "duplicate": ("bus",),
-    "corrupt": ("bus",),
-    "babble": ("bus",),
-    "bus_off": ("bus",),
-    "board_restart": ("board",),
-    "board_silent": ("board",),
-    "encoder_stuck": ("joint",),
-    "encoder_drift": ("joint", "rate"),
-    "ft_saturate": ("board",),
-    "ft_zero": ("board",),
-    "imu_bias_jump": ("bias",),
-    "host_overrun": ("delay_ms",),
-    "push": ("force",),
-    "ground_friction": ("value",),
+KEYS = {  # kind: (required keys, optional keys) besides kind, start, duration
+    "drop": (("bus",), ("ids", "share")),
+    "delay": (("bus", "delay_ms"), ("ids", "share")),
+    "duplicate": (("bus",), ("ids", "share")),
+    "corrupt": (("bus",), ("ids", "share")),
+    "babble": (("bus",), ("id", "period_us")),
+    "bus_off": (("bus",), ()),
+    "board_restart": (("board",), ()),
+    "board_silent": (("board",), ()),
+    "encoder_stuck": (("joint",), ()),
+    "encoder_drift": (("joint", "rate"), ()),
+    "ft_saturate": (("board",), ()),
+    "ft_zero": (("board",), ()),
+    "imu_bias_jump": (("bias",), ()),
+    "host_overrun": (("delay_ms",), ()),
+    "push": (("force",), ("body",)),
+    "ground_friction": (("value",), ()),
 }
 
 _VEC3 = {"type": "array", "items": _number(-1e4, 1e4, "component"), "minItems": 3, "maxItems": 3}
@@ -102,7 +84,7 @@ FAULT_SCHEMA = {
     },
     "allOf": [
         {"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]}, "then": {"required": list(keys)}}
-        for kind, keys in REQUIRED.items()
+        for kind, (keys, _) in KEYS.items()
     ],
 }
 FAULT_ARRAY = {"type": "array", "items": FAULT_SCHEMA}
@@ -154,10 +136,11 @@ def parse(entries: list[dict], source: Path | str) -> tuple[FaultSpec, ...]:
     for i, entry in enumerate(entries):
         kind = entry["kind"]
         params = {k: v for k, v in entry.items() if k not in ("kind", "start", "duration")}
-        unused = sorted(set(params) - set(KEYS[kind]))
+        allowed = KEYS[kind][0] + KEYS[kind][1]
+        unused = sorted(set(params) - set(allowed))
         if unused:
             raise ConfigError(
-                f"{name}: fault.{i}.{unused[0]}: does not apply to kind {kind!r} (its keys: {', '.join(KEYS[kind])})"
+                f"{name}: fault.{i}.{unused[0]}: does not apply to kind {kind!r} (its keys: {', '.join(allowed)})"
             )
         board = params.get("board")
         if kind in ("ft_saturate", "ft_zero") and board not in BOARD_FOOT:

@@ -98,6 +98,47 @@ def corrupted(fault: BusFault, frame: Frame, queued_ns: int) -> Frame:
     return replace(frame, data=bytes(data))
 
 
+class FaultWindows:
+    """Start and end bookkeeping of one part's faults (board, host, plant): each fault's start and end is logged
+    once as a :class:`FaultEvent` with its counts; :meth:`finish` ends those still running when the run ends.
+    ``faults`` need ``index`` and ``end_ns``; subclasses say what an event holds (:meth:`_event`)."""
+
+    def __init__(self, faults: list) -> None:
+        self.faults = sorted(faults, key=lambda f: f.index)
+        self.events: list[FaultEvent] = []  # drained by the caller (telemetry)
+        self.counts: dict[int, dict[str, int]] = {f.index: {} for f in self.faults}
+        self._phase: dict[int, str] = {}
+
+    def _mark(self, fault, t_ns: int, active: bool) -> str | None:
+        """Log the fault's start (first tick ``active``) or end (first tick at or past its end); returns the
+        phase entered, if any."""
+        phase = self._phase.get(fault.index)
+        if phase is None and active:
+            entered = "start"
+        elif phase == "start" and t_ns >= fault.end_ns:
+            entered = "end"
+        else:
+            return None
+        self._phase[fault.index] = entered
+        self.events.append(self._event(fault, t_ns, entered))
+        return entered
+
+    def _count(self, fault, what: str, n: int = 1) -> None:
+        counts = self.counts[fault.index]
+        counts[what] = counts.get(what, 0) + n
+
+    def finish(self, t_ns: int) -> list[FaultEvent]:
+        """End events of faults still running when the run ended."""
+        for fault in self.faults:
+            if self._phase.get(fault.index) == "start":
+                self._phase[fault.index] = "end"
+                self.events.append(self._event(fault, t_ns, "end"))
+        return self.events
+
+    def _event(self, fault, t_ns: int, phase: str) -> FaultEvent:
+        raise NotImplementedError
+
+
 class FaultyBusModel(BusTimingModel):
     """:class:`BusTimingModel` with faults applied as frames are queued; babbling frames generated in time."""
 

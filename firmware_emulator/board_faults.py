@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from canbus.bus_faults import FaultEvent
+from canbus.bus_faults import FaultEvent, FaultWindows
 from canbus.frame import Frame
 from firmware_emulator.joint_config import ENCODER_COUNTS_PER_MOTOR_REV
 
@@ -68,15 +68,12 @@ def board_faults_from_json(text: str) -> list[BoardFault]:
     return [BoardFault(**{**d, "bias": tuple(d["bias"])}) for d in json.loads(text)]
 
 
-class BoardFaults:
+class BoardFaults(FaultWindows):
     """The faults of one board. ``step`` replaces ``board.step`` and returns the board that now runs (a new one
     after a restart) with its output."""
 
     def __init__(self, faults: list[BoardFault]) -> None:
-        self.faults = sorted(faults, key=lambda f: f.index)
-        self.events: list[FaultEvent] = []  # drained by the caller (telemetry)
-        self.counts: dict[int, dict[str, int]] = {f.index: {} for f in self.faults}
-        self._phase: dict[int, str] = {}
+        super().__init__(faults)
         self._stuck: dict[int, int] = {}
         self._down = False
         self._feedback: set[int] | None = None
@@ -139,27 +136,9 @@ class BoardFaults:
             return replace(sensors, gyro=sensors.gyro + np.asarray(fault.bias))
         return sensors
 
-    def _count(self, fault: BoardFault, what: str, n: int = 1) -> None:
-        counts = self.counts[fault.index]
-        counts[what] = counts.get(what, 0) + n
-
     def _report(self, now_ns: int, active: list[BoardFault]) -> None:
         for fault in self.faults:
-            phase = self._phase.get(fault.index)
-            if phase is None and fault in active:
-                self._phase[fault.index] = "start"
-                self.events.append(self._event(fault, now_ns, "start"))
-            elif phase == "start" and now_ns >= fault.end_ns:
-                self._phase[fault.index] = "end"
-                self.events.append(self._event(fault, now_ns, "end"))
-
-    def finish(self, now_ns: int) -> list[FaultEvent]:
-        """End events of faults still running when the run ended."""
-        for fault in self.faults:
-            if self._phase.get(fault.index) == "start":
-                self._phase[fault.index] = "end"
-                self.events.append(self._event(fault, now_ns, "end"))
-        return self.events
+            self._mark(fault, now_ns, fault in active)
 
     def _event(self, fault: BoardFault, t_ns: int, phase: str) -> FaultEvent:
         return FaultEvent(t_ns, fault.index, fault.kind, fault.board, phase, dict(self.counts[fault.index]))

@@ -13,7 +13,7 @@ import json
 from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING
 
-from canbus.bus_faults import FaultEvent
+from canbus.bus_faults import FaultEvent, FaultWindows
 
 if TYPE_CHECKING:
     from host_controller.host import Host
@@ -38,16 +38,13 @@ def host_faults_from_json(text: str) -> list[HostOverrun]:
     return [HostOverrun(**d) for d in json.loads(text)]
 
 
-class HostFaults:
+class HostFaults(FaultWindows):
     """Call :meth:`before_tick` before every ``host.tick``."""
 
     def __init__(self, host: Host, faults: list[HostOverrun]) -> None:
+        super().__init__(faults)
         self.host = host
-        self.faults = sorted(faults, key=lambda f: f.index)
         self.base = host.timing
-        self.events: list[FaultEvent] = []
-        self.counts: dict[int, dict[str, int]] = {f.index: {} for f in self.faults}
-        self._phase: dict[int, str] = {}
 
     def before_tick(self, t_ns: int) -> None:
         if not self.faults:
@@ -55,27 +52,15 @@ class HostFaults:
         delay = 0
         computing = t_ns % self.host.cycle_ns == self.base.compute_offset_ns
         for fault in self.faults:
-            phase = self._phase.get(fault.index)
-            if fault.active(t_ns):
+            active = fault.active(t_ns)
+            self._mark(fault, t_ns, active)
+            if active:
                 delay += fault.delay_ns
-                if phase is None:
-                    self._phase[fault.index] = "start"
-                    self.events.append(self._event(fault, t_ns, "start"))
                 if computing:
-                    self.counts[fault.index]["cycles"] = self.counts[fault.index].get("cycles", 0) + 1
-            elif phase == "start":
-                self._phase[fault.index] = "end"
-                self.events.append(self._event(fault, t_ns, "end"))
+                    self._count(fault, "cycles")
         modeled = self.base.modeled_compute_ns + delay
         if modeled != self.host.timing.modeled_compute_ns:
             self.host.timing = replace(self.base, modeled_compute_ns=modeled)
-
-    def finish(self, t_ns: int) -> list[FaultEvent]:
-        for fault in self.faults:
-            if self._phase.get(fault.index) == "start":
-                self._phase[fault.index] = "end"
-                self.events.append(self._event(fault, t_ns, "end"))
-        return self.events
 
     def _event(self, fault: HostOverrun, t_ns: int, phase: str) -> FaultEvent:
         return FaultEvent(t_ns, fault.index, "host_overrun", "host", phase, dict(self.counts[fault.index]))

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from canbus.bus_faults import FaultEvent
+from canbus.bus_faults import FaultEvent, FaultWindows
 
 if TYPE_CHECKING:
     from bench.plant.plant import Plant
@@ -46,14 +46,12 @@ def plant_faults_from_json(text: str) -> list[PlantFault]:
     return [PlantFault(**{**d, "force": tuple(d["force"])}) for d in json.loads(text)]
 
 
-class PlantFaults:
+class PlantFaults(FaultWindows):
     """The plant's faults; pushes are handed to the plant at once, friction is switched at the window's edges."""
 
     def __init__(self, plant: Plant, faults: list[PlantFault]) -> None:
+        super().__init__(faults)
         self.plant = plant
-        self.faults = sorted(faults, key=lambda f: f.index)
-        self.events: list[FaultEvent] = []
-        self._phase: dict[int, str] = {}
         model = plant.model
         names = [model.geom(g).name for g in range(model.ngeom)]
         self._ground = [g for g, name in enumerate(names) if name == "floor" or name.startswith("terrain_")]
@@ -66,24 +64,11 @@ class PlantFaults:
     def apply(self, plant: Plant) -> None:
         t_ns = plant.t_ns
         for fault in self.faults:
-            phase = self._phase.get(fault.index)
-            if phase is None and fault.active(t_ns):
-                self._phase[fault.index] = "start"
-                if fault.kind == "ground_friction":
-                    self._set_friction(fault.value)
-                self.events.append(self._event(fault, t_ns, "start"))
-            elif phase == "start" and t_ns >= fault.end_ns:
-                self._phase[fault.index] = "end"
-                if fault.kind == "ground_friction":
-                    self._restore_friction()
-                self.events.append(self._event(fault, t_ns, "end"))
-
-    def finish(self, t_ns: int) -> list[FaultEvent]:
-        for fault in self.faults:
-            if self._phase.get(fault.index) == "start":
-                self._phase[fault.index] = "end"
-                self.events.append(self._event(fault, t_ns, "end"))
-        return self.events
+            phase = self._mark(fault, t_ns, fault.active(t_ns))
+            if fault.kind == "ground_friction" and phase == "start":
+                self._set_friction(fault.value)
+            elif fault.kind == "ground_friction" and phase == "end":
+                self._restore_friction()
 
     def _set_friction(self, mu: float) -> None:
         model = self.plant.model
