@@ -38,10 +38,9 @@ class TrialSettings:
     def duration_s(self) -> float:
         """Boards up (~0.2 s), 1 s blend into the standing pose, the gait, 1 s of standing after it."""
         from host_controller.gait_parameters import GaitParameters
-
-        gait = GaitParameters(speed=self.speed, step_length=self.step_length, n_steps=self.n_steps)
         from host_controller.reference_trajectory import ReferenceGenerator
 
+        gait = GaitParameters(speed=self.speed, step_length=self.step_length, n_steps=self.n_steps)
         return 0.25 + 1.0 + ReferenceGenerator(gait).end_time + 1.0
 
 
