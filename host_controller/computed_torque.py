@@ -160,7 +160,9 @@ class ComputedTorque:
         cols = [np.eye(m.nv)[:, r.dof_adr], np.eye(m.nv)[:, self.hinge_dofs]]
         for n, k in enumerate(feet):
             rot = d.site_xmat[r.sole_sites[k]].reshape(3, 3)
-            cols.append(w2[6 * n : 6 * n + 6].T @ np.kron(np.eye(2), rot))
+            frame = np.zeros((6, 6))
+            frame[:3, :3] = frame[3:, 3:] = rot  # sole frame → world, for force and torque
+            cols.append(w2[6 * n : 6 * n + 6].T @ frame)
         return np.hstack(cols)
 
     def _drift(self, qpos: np.ndarray, qvel: np.ndarray, w2: np.ndarray, feet: tuple[int, ...]) -> np.ndarray:
@@ -204,7 +206,7 @@ class ComputedTorque:
         n_base = N_JOINTS + self.hinge_dofs.size
         t_cols = np.array([n_base + 6 * n + c for n in range(len(feet)) for c in (TX, TY)])
         cog_rows = np.array([n_fixed, n_fixed + 1])
-        other_cols = np.setdiff1d(np.arange(w1.shape[1]), t_cols)
+        other_cols = np.flatnonzero(~np.isin(np.arange(w1.shape[1]), t_cols, assume_unique=True))
         row_weight = np.full(w2.shape[0], HELD_ROW_WEIGHT)
         row_weight[cog_rows] = 1.0
         weight = np.ones(other_cols.size)

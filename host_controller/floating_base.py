@@ -99,5 +99,7 @@ class FloatingBaseEstimate:
 
 def _mean_rotation(rotations: list[np.ndarray]) -> np.ndarray:
     """The rotation closest to the mean of ``rotations`` (polar decomposition; one of them: itself)."""
+    if len(rotations) == 1:
+        return rotations[0]
     u, _, vt = np.linalg.svd(np.mean(rotations, axis=0))
     return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
