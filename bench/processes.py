@@ -99,6 +99,17 @@ class ProcessGroup:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         child.start(env)
 
+    def restart(self, child: Child, extra_argv: Sequence[str]) -> Child:
+        """Start ``child``'s command again (with ``extra_argv``) in place of the dead ``child``; its stderr goes
+        to a file of its own (``<name>.<n>.stderr``)."""
+        self.children.remove(child)
+        child.close()
+        n = sum(1 for p in child.stderr_path.parent.glob(f"{child.name}.*stderr"))
+        again = Child(child.name, [*child.argv, *extra_argv], child.stderr_path.with_suffix(f".{n}.stderr"))
+        self.children.append(again)
+        self.start(again)
+        return again
+
     def dead(self) -> list[Child]:
         """Children that ended with a failure."""
         return [c for c in self.children if c.returncode not in (None, 0)]

@@ -102,7 +102,19 @@ class BenchRun:
         return self.options.clock == "lockstep"
 
     def _board_groups(self) -> list[list[str]]:
-        return board_groups(list(self.matrix.boards), self.options.boards_per_process)
+        """Boards per process; in lockstep a board with a board_restart fault has a process of its own (the fault
+        kills that process, see `_restart`)."""
+        dying = self._restart_times() if self._lockstep() else {}
+        shared = [b for b in self.matrix.boards if b not in dying]
+        return board_groups(shared, self.options.boards_per_process) + [[b] for b in dying]
+
+    def _restart_times(self) -> dict[str, list[int]]:
+        """Board -> the ends of its board_restart faults [ns], when its restarted process joins again."""
+        return {
+            board: sorted(f.end_ns for f in faults if f.kind == "board_restart")
+            for board, faults in self.faults.boards.items()
+            if any(f.kind == "board_restart" for f in faults)
+        }
 
     def _plant_argv(self) -> list[str]:
         o, s = self.options, self.options.scenario
@@ -286,8 +298,9 @@ class BenchRun:
         plant = next(c for c in self.group.children if c.name == "plant")
         assert plant.popen is not None and plant.popen.stdout is not None
         stream = plant.popen.stdout
+        restarts = self._restart_times() if self._lockstep() else {}
         while not self._stop_requested:
-            dead = self.group.dead()
+            dead = [c for c in self.group.dead() if not self._restart(c, restarts)]
             if dead:
                 outcome.died = [f"{c.name}: {c.why()}" for c in dead]
                 return
@@ -303,6 +316,13 @@ class BenchRun:
         if self._lockstep():  # the followers end on the plant's STOP; in realtime the bench stops them
             self.group.wait(30.0)
         outcome.died = [f"{c.name}: {c.why()}" for c in self.group.dead()]
+
+    def _restart(self, child: Child, restarts: dict[str, list[int]]) -> bool:
+        """A board process its board_restart fault killed (SIGKILL): start it again to join at the fault's end."""
+        if child.returncode != -signal.SIGKILL or not restarts.get(child.name):
+            return False
+        self.group.restart(child, ["--join-at-ns", str(restarts[child.name].pop(0))])
+        return True
 
     def _progress(self, line: str) -> None:
         try:

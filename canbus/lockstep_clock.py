@@ -10,6 +10,14 @@ Protocol over a Unix domain stream socket; every message is ``!I`` length (of wh
 * ACK       follower -> master, body = ``!q`` k, then the opaque payload.
 * STOP      master -> follower: the run is over; body = a TICK body (k = -1, t_end, the last tick's peers) or
             empty. The follower keeps it as ``final``.
+* LEAVE     follower -> master, instead of the ACK of the tick it got: it leaves the run now (a board process
+            that dies on purpose, issue 10); body = ``!qq`` k, t_return (when its restart joins again, or -1).
+            The master holds the tick at t_return until that follower has joined, so a run stays reproducible.
+* JOIN      follower -> master, instead of REGISTER: body = ``!q`` t_join, name. A follower restarted during
+            the run; the master admits it at its first tick at or after t_join.
+* ADMIT     master -> joining follower, at that tick before any follower has it: body = ``!q`` k. The follower
+            opens its transport now (so that it hears no frame sent before tick k) and answers
+* READY     joining follower -> master; then it gets TICK k like the others.
 
 Per tick the master first writes the sensor values for t_k, then sends TICK to every follower; each follower does
 its work for t_k and ACKs; when every ACK is in, the master reads the commands and steps the plant. All I/O is
@@ -41,6 +49,10 @@ class MessageType(IntEnum):
     TICK = 2
     ACK = 3
     STOP = 4
+    LEAVE = 5
+    JOIN = 6
+    ADMIT = 7
+    READY = 8
 
 
 class LockstepError(RuntimeError):
@@ -170,9 +182,10 @@ class LockstepClock:
     Usage: ``while (tick := clock.wait_tick()) is not None: work(tick.t_ns); clock.ack(payload)``.
     """
 
-    def __init__(self, path: str, name: str, connect_timeout_s: float = 300.0) -> None:
+    def __init__(self, path: str, name: str, connect_timeout_s: float = 300.0, join_at_ns: int | None = None) -> None:
         """``connect_timeout_s``: how long to wait for the master to listen (the logger starts before the plant,
-        whose start-up takes minutes under software emulation)."""
+        whose start-up takes minutes under software emulation). ``join_at_ns``: join a running run at this
+        virtual time (a restarted follower): :meth:`wait_admitted`, open the transport, :meth:`ready`."""
         self.name = name
         self.final: Tick | None = None  # the STOP's end time and last peers
         self._pending: int | None = None
@@ -187,8 +200,30 @@ class LockstepClock:
                     self._sock.close()
                     raise LockstepError(f"no lockstep master at {path} after {connect_timeout_s} s") from None
                 time.sleep(0.02)  # the master is starting up
-        send_message(self._sock, MessageType.REGISTER, name.encode())
+        if join_at_ns is None:
+            send_message(self._sock, MessageType.REGISTER, name.encode())
+        else:
+            send_message(self._sock, MessageType.JOIN, _ACK.pack(join_at_ns) + name.encode())
         self._reader = MessageReader(self._sock)
+
+    def wait_admitted(self) -> int:
+        """A joining follower: block until the master admits it; returns the tick it joins at."""
+        msg = self._reader.next()
+        if msg is None or msg[0] is not MessageType.ADMIT:
+            raise LockstepError(f"{self.name}: expected ADMIT, got {'nothing' if msg is None else msg[0].name}")
+        return _ACK.unpack(msg[1][: _ACK.size])[0]
+
+    def ready(self) -> None:
+        send_message(self._sock, MessageType.READY)
+
+    def leave(self, return_at_ns: int = -1) -> None:
+        """Leave the run now, instead of acknowledging the current tick (the process ends right after); a
+        restart will JOIN at ``return_at_ns`` (-1: none)."""
+        if self._pending is None:
+            raise LockstepError(f"{self.name}: leave without a tick")
+        send_message(self._sock, MessageType.LEAVE, _ACK.pack(self._pending) + _ACK.pack(return_at_ns))
+        self._pending = None
+        self._sock.close()
 
     def wait_tick(self) -> Tick | None:
         """Block until the next TICK; None after STOP (or if the master went away)."""

@@ -4,8 +4,10 @@ Kinds (``BoardFault.kind``), active for board times in ``[start_ns, end_ns)``:
 
 * ``board_restart``: the board's processor is dead for the window — no frames, no torque, amplifiers off — and
   boots again at its end with its RAM lost: a fresh :class:`Board` in BOOT (counters, filters, encoder
-  references, mode all reset). This emulates the board process being killed and restarted inside the process
-  that hosts it (the lockstep clock has no way for a follower to leave and rejoin a run).
+  references, mode all reset). In a lockstep run of the bench the board's process really dies: it leaves the
+  lockstep run and is killed, and the bench starts a new one that joins at the window's end
+  (:mod:`firmware_emulator.board_process`, ``--join-at-ns``). Here, where a process hosts several boards or runs
+  without the lockstep clock (the in-process harness, realtime), the same is emulated inside the process.
 * ``board_silent``: the board runs but its feedback frames (joint FEEDBACK, FT_*, IMU_*) are not sent; heartbeat,
   status and errors still are;
 * ``encoder_stuck``: joint ``joint``'s encoder count stays at its value of the fault's start;

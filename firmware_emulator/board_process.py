@@ -23,28 +23,29 @@ Board events (state changes, errors) go to the logger as ``foxglove.Log`` record
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Protocol
+from typing import NoReturn, Protocol
 
 import can
 import numpy as np
 
-from canbus.bus_faults import bus_faults_from_json
+from canbus.bus_faults import FaultEvent, bus_faults_from_json
 from canbus.frame import Frame
 from canbus.lockstep_bus import BusPort, LockstepBuses
-from canbus.lockstep_clock import LockstepClock, LockstepError, yield_to_the_master
+from canbus.lockstep_clock import TICK_NS, LockstepClock, LockstepError, yield_to_the_master
 from canbus.matrix import CommunicationMatrix
 from canbus.protocol import BoardState, ErrorCode
 from canbus.telemetry import TelemetrySender
 from canbus.transport import TransportError, default_spec, open_bus, receive, send
 from firmware_emulator.bench_top import BenchTopDrives
 from firmware_emulator.board import SAMPLE_PERIOD_NS, Board, BoardConfig, BoardReport
-from firmware_emulator.board_faults import BoardFaults, board_faults_from_json
+from firmware_emulator.board_faults import BoardFault, BoardFaults, board_faults_from_json
 from firmware_emulator.wiring import BoardSensors, BoardWiring, region_name
 
 LOG_TOPIC = "/log"
@@ -100,6 +101,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--faults", default="[]", help="board faults as JSON (firmware_emulator.board_faults)")
     parser.add_argument("--bus-faults", default="[]", help="lockstep: bus faults as JSON (canbus.bus_faults)")
+    parser.add_argument(
+        "--join-at-ns", type=int, help="lockstep: a restarted board process joins the running run at this time"
+    )
     args = parser.parse_args(argv)
     args.boards = list(dict.fromkeys(args.names + args.board))
     if not args.boards:
@@ -161,16 +165,25 @@ class BoardProcess:
         self.buses: dict[str, can.BusABC] = {}
         self.stats = RunStats()
         self.clock: LockstepClock | None = None
+        self.restarts: list[BoardFault] = []  # lockstep, one board: board_restart faults, done as process deaths
 
     def open(self) -> None:
+        faults = board_faults_from_json(self.args.faults)
+        if self.args.clock == "lockstep" and len(self.args.boards) == 1:  # a real process death (run_lockstep)
+            self.restarts = sorted((f for f in faults if f.kind == "board_restart"), key=lambda f: f.start_ns)
+            faults = [f for f in faults if f.kind != "board_restart"]
         for name in self.args.boards:
             wires: Wires
             if self.args.plant == "wiring":
                 wires = BoardWiring.attach(region_name(self.args.wiring_prefix, name), name)
             else:
                 wires = BenchTopDrives(name)
-            faults = BoardFaults([f for f in board_faults_from_json(self.args.faults) if f.board == name])
-            self.hosted.append(HostedBoard(Board(self.matrix, name, self._board_config()), wires, faults=faults))
+            board_faults = BoardFaults([f for f in faults if f.board == name])
+            self.hosted.append(HostedBoard(Board(self.matrix, name, self._board_config()), wires, faults=board_faults))
+        if self.args.join_at_ns is None:
+            self.open_buses()
+
+    def open_buses(self) -> None:
         for bus in dict.fromkeys(h.board.info.bus for h in self.hosted):
             self.buses[bus] = open_bus(self.spec, self.matrix.buses[bus].index, node=self.name)
 
@@ -210,7 +223,12 @@ class BoardProcess:
 
     def run_lockstep(self) -> None:
         yield_to_the_master()
-        self.clock = LockstepClock(self.args.clock_socket, self.name)
+        join = self.args.join_at_ns
+        self.clock = LockstepClock(self.args.clock_socket, self.name, join_at_ns=join)
+        if join is not None:
+            self._power_on(self.clock.wait_admitted() * TICK_NS)
+            self.open_buses()
+            self.clock.ready()
         ports = [
             BusPort(b, self.matrix.buses[b].index, bus, self.matrix.buses[b].bitrate) for b, bus in self.buses.items()
         ]
@@ -219,12 +237,40 @@ class BoardProcess:
         )
         while (began := buses.begin_tick()) is not None:
             tick, deliveries = began
+            dying = next((f for f in self.restarts if f.start_ns <= tick.t_ns < f.end_ns), None)
+            if dying is not None:
+                self._die(dying, tick.t_ns)
             frames: dict[str, list[Frame]] = defaultdict(list)
             for delivery in deliveries:
                 frames[delivery.frame.bus].append(delivery.frame)
             for frame in self.step(tick.t_ns, frames, tick.t_ns):
                 buses.send(frame)
             buses.end_tick()
+
+    def _die(self, fault: BoardFault, t_ns: int) -> NoReturn:
+        """board_restart: the board's processor dies — its amplifiers' enable line drops (they switch off), the
+        process leaves the run and is killed (SIGKILL); the bench starts it again to join at the fault's end."""
+        hosted = self.hosted[0]
+        _log(self.telemetry, t_ns, hosted.board.name, _ERROR, "processor dead (board_restart): process killed")
+        event = FaultEvent(t_ns, fault.index, fault.kind, fault.board, "start", {})
+        self.telemetry.send(FAULTS_TOPIC, t_ns, event.record())
+        n = len(hosted.board.joints)
+        if n:
+            hosted.wires.write_commands(np.zeros(n), np.zeros(n, bool), t_ns)
+        self.clock.leave(fault.end_ns)
+        os.kill(os.getpid(), signal.SIGKILL)
+        raise AssertionError("unreachable")
+
+    def _power_on(self, t_ns: int) -> None:
+        """The restarted process joins at ``t_ns``: a fresh firmware in BOOT (everything in RAM lost)."""
+        for hosted in self.hosted:
+            hosted.board = Board(self.matrix, hosted.board.name, self._board_config(), t_ns)
+        back = [f for f in self.restarts if f.start_ns < t_ns <= f.end_ns + TICK_NS]
+        for fault in back:
+            periods = (fault.end_ns - fault.start_ns) // SAMPLE_PERIOD_NS
+            event = FaultEvent(t_ns, fault.index, fault.kind, fault.board, "end", {"dead_periods": periods})
+            self.telemetry.send(FAULTS_TOPIC, t_ns, event.record())
+        self.restarts = [f for f in self.restarts if f.start_ns >= t_ns]
 
     def run_realtime(self, duration_s: float | None) -> None:
         start = time.monotonic_ns()

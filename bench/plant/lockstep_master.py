@@ -6,6 +6,7 @@ import contextlib
 import os
 import selectors
 import socket
+import struct
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -79,6 +80,8 @@ class LockstepMaster:
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._listener.bind(path)
         self._listener.listen(len(self.expected) + 4)
+        self.left: dict[str, int] = {}  # followers that left the run (LEAVE) -> when they join again (-1: never)
+        self._joining: dict[str, tuple[socket.socket, int]] = {}  # restarted followers -> (connection, t_join)
 
     def wait_for_followers(self) -> None:
         """Block until every expected follower has connected and registered (within ``REGISTER_TIMEOUT_S``: a
@@ -114,6 +117,8 @@ class LockstepMaster:
         self.send_tick(k, t_ns)
         acks = self.collect_acks(k)
         if next_t_ns is not None and self.early:
+            if self.left:  # a restarted follower must hear the early followers' frames of tick k + 1 too
+                self._admit(k + 1, next_t_ns)
             self._send(Tick(k + 1, next_t_ns, self.peers), [n for n in self._conns if n in self.early])
             self._early_tick = (k + 1, next_t_ns)
         return acks
@@ -123,10 +128,64 @@ class LockstepMaster:
         now = time.perf_counter_ns()
         if self._acked_ns:
             self.stats.master_ns += now - self._acked_ns
+        if self.left:
+            self._admit(k, t_ns)
         early, self._early_tick = self._early_tick, None
         if early is not None and early != (k, t_ns):
             raise LockstepError(f"tick {k} at {t_ns} ns, but the early followers got tick {early[0]} at {early[1]} ns")
         self._send(Tick(k, t_ns, self.peers), [n for n in self._conns if early is None or n not in self.early])
+
+    def _admit(self, k: int, t_ns: int) -> None:
+        """Admit the restarted followers due at ``t_ns``: wait for their JOIN (however long their process takes
+        to start: virtual time waits), ADMIT, wait for READY (their transport is open, they hear every frame
+        from tick k on), then they get TICK k with the others."""
+        due = [n for n, t_return in self.left.items() if 0 <= t_return <= t_ns]
+        self._accept_joins(blocking_for=due)
+        for name in due:
+            conn, _ = self._joining.pop(name)
+            send_message(conn, MessageType.ADMIT, struct.pack("!q", k))
+            msg = recv_message(conn)
+            if msg is None or msg[0] is not MessageType.READY:
+                raise FollowerDisconnected(name)
+            conn.settimeout(None)
+            del self.left[name]
+            self._conns[name] = conn
+            self._readers[name] = MessageReader(conn)
+            self._selector.register(conn, selectors.EVENT_READ, name)
+
+    def _accept_joins(self, blocking_for: list[str]) -> None:
+        """Take waiting JOINs; block (up to ``REGISTER_TIMEOUT_S``) until those of ``blocking_for`` are in."""
+        deadline = time.monotonic() + REGISTER_TIMEOUT_S
+        while True:
+            missing = [n for n in blocking_for if n not in self._joining]
+            remaining = deadline - time.monotonic()
+            if missing and remaining <= 0:
+                raise LockstepError(f"restarted followers never joined: {', '.join(missing)}")
+            self._listener.settimeout(remaining if missing else 0.0)
+            try:
+                conn, _ = self._listener.accept()
+            except (BlockingIOError, TimeoutError):
+                if not missing:
+                    return
+                continue
+            conn.settimeout(REGISTER_TIMEOUT_S)
+            msg = recv_message(conn)
+            if msg is None or msg[0] is not MessageType.JOIN:
+                conn.close()
+                continue
+            name = msg[1][8:].decode()
+            if name not in self.left or name in self._joining:
+                conn.close()
+                raise LockstepError(f"follower {name!r} joined, but it is not one that left")
+            self._joining[name] = (conn, struct.unpack("!q", msg[1][:8])[0])
+
+    def _drop(self, name: str, return_ns: int) -> None:
+        """Follower ``name`` left the run (LEAVE): no more ticks for it until it joins again at ``return_ns``."""
+        conn = self._conns.pop(name)
+        self._selector.unregister(conn)
+        conn.close()
+        del self._readers[name]
+        self.left[name] = return_ns
 
     def _send(self, tick: Tick, followers: list[str]) -> None:
         start = time.perf_counter_ns()
@@ -142,7 +201,7 @@ class LockstepMaster:
     def collect_acks(self, k: int) -> dict[str, bytes]:
         """The second half of :meth:`tick`: block until every follower has acked tick ``k``; returns the acks."""
         acks: dict[str, bytes] = {}
-        for name, reader in self._readers.items():
+        for name, reader in list(self._readers.items()):
             if reader.buffered:  # a message that came with an earlier one (never one a follower may send)
                 self._take(name, k, acks)
         while len(acks) < len(self._conns):
@@ -151,7 +210,8 @@ class LockstepMaster:
                 late = sorted(set(self._conns) - set(acks))
                 raise LockstepError(f"no ACK for tick {k} within {self.timeout_s} s from {', '.join(late)}")
             for key, _ in events:
-                self._take(key.data, k, acks)
+                if key.data in self._conns:
+                    self._take(key.data, k, acks)
         self._acked_ns = time.perf_counter_ns()
         self.stats.ticks += 1
         self.peers = acks
@@ -166,6 +226,9 @@ class LockstepMaster:
         if msg is None:
             raise FollowerDisconnected(name)
         kind, body = msg
+        if kind is MessageType.LEAVE and name not in acks:
+            self._drop(name, struct.unpack("!q", body[8:16])[0])
+            return
         acked, payload = decode_ack(body) if kind is MessageType.ACK else (None, b"")
         if acked != k or name in acks:
             raise LockstepError(f"follower {name!r} sent {kind.name} {acked} during tick {k}")
@@ -176,15 +239,16 @@ class LockstepMaster:
         """Tell every follower the run is over at ``t_ns`` (followers already gone are ignored). STOP carries the
         last tick's acks, so that followers can account for what was sent in it (frames still on the wire)."""
         body = encode_tick(Tick(-1, t_ns, self.peers))
-        for conn in self._conns.values():
+        for conn in [*self._conns.values(), *(c for c, _ in self._joining.values())]:
             with contextlib.suppress(OSError):
                 send_message(conn, MessageType.STOP, body)
 
     def close(self) -> None:
         self._selector.close()
-        for conn in self._conns.values():
+        for conn in [*self._conns.values(), *(c for c, _ in self._joining.values())]:
             conn.close()
         self._conns.clear()
+        self._joining.clear()
         self._readers.clear()
         self._listener.close()
         if os.path.exists(self.path):

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import jsonschema
 import pytest
@@ -168,3 +169,39 @@ def test_every_shipped_scenario_starts_the_whole_bench(tmp_path, udp_spec, name)
     assert outcome.summary.host_started, outcome.summary.events
     assert not outcome.summary.fell
     assert BenchLogReader(tmp_path / "run.mcap").message_counts()["/ground_truth"] == 150
+
+
+RESTART = """
+name = "restart"
+duration = 1.0
+seed = 1
+[host]
+controller = "hold"
+[[fault]]
+kind = "board_restart"
+board = "hip_r"
+start = 0.5
+duration = 0.2
+"""
+
+
+def test_a_board_restart_kills_the_board_process_and_a_new_one_joins_at_the_faults_end(tmp_path, udp_spec):
+    """In lockstep the fault is a real process death: hip_r's process leaves the run and is killed (SIGKILL) at
+    0.5 s, the bench starts it again and it joins at 0.7 s with a fresh firmware; the host stopped safely."""
+    path = tmp_path / "restart.toml"
+    path.write_text(RESTART)
+    options = RunOptions(scenario.load(str(path)), udp_spec, tmp_path / "run.mcap", progress=False)
+    run = BenchRun(replace(options, boards_per_process=8))
+    outcome = run.execute()
+    assert not outcome.died, outcome.died
+    assert sorted(p.name for p in run.workdir.glob("hip_r*.stderr")) == ["hip_r.1.stderr", "hip_r.stderr"]
+    log = BenchLogReader(tmp_path / "run.mcap")
+    events = [(m.log_time_ns, m.data["name"], m.data["message"]) for m in log.messages(["/log"])]
+    faults = [(m.log_time_ns, m.data["phase"], m.data["counts"]) for m in log.messages(["/faults"])]
+    assert faults == [(500_000_000, "start", {}), (700_000_000, "end", {"dead_periods": 500})]
+    assert (500_000_000, "hip_r", "processor dead (board_restart): process killed") in events
+    stop = next(t for t, name, text in events if name == "host" and text.startswith("SAFE STOP"))
+    assert 500_000_000 < stop < 520_000_000
+    boots = [t for t, name, text in events if name == "hip_r" and text.endswith("boot complete")]
+    assert boots == [50_000_000, 750_000_000]  # boot takes 50 ms from power-on, again after the restart
+    assert not [e for e in events if e[1] == "hip_r" and 500_000_000 < e[0] < 700_000_000]  # dead: nothing said

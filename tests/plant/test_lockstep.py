@@ -55,6 +55,57 @@ def test_ticks_carry_the_previous_acks_and_stop_ends_the_run(tmp_path: Path) -> 
     assert not os.path.exists(path)
 
 
+def test_a_follower_leaves_and_its_restart_joins_at_the_announced_time(tmp_path: Path) -> None:
+    """LEAVE instead of an ACK at tick 2, returning at tick 6: no ticks for it in between, the master holds tick 6
+    until the restarted follower has joined (however late its process starts), and it gets ticks from 6 on."""
+    path = str(tmp_path / "clock.sock")
+    stay: list[Tick] = []
+    first: list[int] = []
+    again: list[Tick] = []
+    opened: list[int] = []
+
+    def dying() -> None:
+        with LockstepClock(path, "board") as clock:
+            while (tick := clock.wait_tick()) is not None:
+                first.append(tick.k)
+                if tick.k == 2:
+                    clock.leave(6 * TICK_NS)
+                    return
+                clock.ack(b"x")
+
+    def restarted() -> None:
+        with LockstepClock(path, "board", join_at_ns=6 * TICK_NS) as clock:
+            opened.append(clock.wait_admitted())  # here a board opens its transport
+            clock.ready()
+            while (tick := clock.wait_tick()) is not None:
+                again.append(tick)
+                clock.ack(b"y")
+
+    with LockstepMaster(path, ["host", "board"], timeout_s=10, early=["host"]) as master:
+        host = _start(path, "host", stay)
+        threading.Thread(target=dying, daemon=True).start()
+        master.wait_for_followers()
+        for k in range(3):
+            master.tick(k, k * TICK_NS, (k + 1) * TICK_NS)
+        assert master.left == {"board": 6 * TICK_NS}
+        for k in range(3, 5):
+            assert set(master.tick(k, k * TICK_NS, (k + 1) * TICK_NS)) == {"host"}
+        late = threading.Timer(0.3, lambda: threading.Thread(target=restarted, daemon=True).start())
+        late.start()
+        acks = master.tick(5, 5 * TICK_NS, 6 * TICK_NS)  # admits the joiner before the early host gets tick 6
+        assert set(acks) == {"host"} and not master.left
+        for k in range(6, 9):
+            assert master.tick(k, k * TICK_NS, (k + 1) * TICK_NS if k < 8 else None) == {
+                "host": f"host:{k}".encode(),
+                "board": b"y",
+            }
+        master.stop()
+        host.join(5)
+    assert first == [0, 1, 2]
+    assert opened == [6] and [t.k for t in again] == [6, 7, 8]
+    assert [t.k for t in stay] == list(range(9))
+
+
 def test_a_follower_that_disconnects_is_named(tmp_path: Path) -> None:
     path = str(tmp_path / "clock.sock")
     with LockstepMaster(path, ["good", "dead"], timeout_s=10) as master:
