@@ -14,6 +14,11 @@ the model cannot place reliably, move the COG (own design; the paper does not sa
 ``latency_cycles``: the host's computation latency in cycles, for its timing). Measured on the bench (6 steps at
 1.2 km/h, 4 ms latency, noise and gear friction on, seeds 1 and 2): with it the RMS error of the COM against the
 reference is 2.37/2.36 cm frontal and 0.88/0.92 cm lateral, without 2.86/2.67 and 0.77/0.73 cm.
+
+The controller is active from the ENABLE command on (torque modes: the host's hold setpoints would drive no
+torque): from the pose the robot stands in, its task values blend into the gait's standing reference over
+``settle_s`` (fifth order), then the gait runs. The support rows follow the plan, except that in a planned double
+support a foot without load is still treated as swinging (`_in_contact`; own rule).
 """
 
 from __future__ import annotations
