@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import select
+import shutil
 import signal
 import tempfile
 import threading
@@ -96,6 +97,7 @@ class BenchRun:
         self.on_progress = on_progress
         self.plant_summary: dict | None = None  # the plant's last line: ticks, wall time, lockstep stats
         self._stop_requested = False
+        self.restarted: list[str] = []  # board processes a board_restart fault killed and the bench started again
 
     # --- the command lines --------------------------------------------------------------------------------------
     def _lockstep(self) -> bool:
@@ -255,6 +257,7 @@ class BenchRun:
         finally:
             self.group.stop(order=("plant", "host", *(follower_name(g) for g in self._board_groups()), "logger"))
             self.group.close()
+            shutil.rmtree(self.workdir, ignore_errors=True)  # sockets and the children's stderr (read by now)
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         wall = time.monotonic() - started
@@ -322,6 +325,7 @@ class BenchRun:
         if child.returncode != -signal.SIGKILL or not restarts.get(child.name):
             return False
         self.group.restart(child, ["--join-at-ns", str(restarts[child.name].pop(0))])
+        self.restarted.append(child.name)
         return True
 
     def _progress(self, line: str) -> None:

@@ -194,7 +194,8 @@ def test_a_board_restart_kills_the_board_process_and_a_new_one_joins_at_the_faul
     run = BenchRun(replace(options, boards_per_process=8))
     outcome = run.execute()
     assert not outcome.died, outcome.died
-    assert sorted(p.name for p in run.workdir.glob("hip_r*.stderr")) == ["hip_r.1.stderr", "hip_r.stderr"]
+    assert run.restarted == ["hip_r"]  # its process died by SIGKILL and was started again
+    assert not run.workdir.exists()  # the run's sockets and stderr files are cleaned up
     log = BenchLogReader(tmp_path / "run.mcap")
     events = [(m.log_time_ns, m.data["name"], m.data["message"]) for m in log.messages(["/log"])]
     faults = [(m.log_time_ns, m.data["phase"], m.data["counts"]) for m in log.messages(["/faults"])]
