@@ -34,15 +34,6 @@ class TrialSettings:
     gyro_hz: float = 85.0
     seed: int = 1
 
-    @property
-    def duration_s(self) -> float:
-        """Boards up (~0.2 s), 1 s blend into the standing pose, the gait, 1 s of standing after it."""
-        from host_controller.gait_parameters import GaitParameters
-        from host_controller.reference_trajectory import ReferenceGenerator
-
-        gait = GaitParameters(speed=self.speed, step_length=self.step_length, n_steps=self.n_steps)
-        return 0.25 + 1.0 + ReferenceGenerator(gait).end_time + 1.0
-
 
 @dataclass(frozen=True)
 class TrialResult:
@@ -91,7 +82,8 @@ def run_trial(settings: TrialSettings) -> TrialResult:
     planned = float(reference.sample(reference.end_time).cog_position[0] - reference.sample(0.0).cog_position[0])
     started = time.perf_counter()
     fell = False
-    ticks = round(settings.duration_s / TICK_S)
+    # boards up (~0.2 s), the controller's blend into the standing pose, the gait, 1 s of standing after it
+    ticks = round((0.25 + controller.settle_s + reference.end_time + 1.0) / TICK_S)
     for k in range(ticks):
         bench.tick()
         if k % 25 == 0 and bench.plant.ground_truth().base_position[2] < FALL_HEIGHT:

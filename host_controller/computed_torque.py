@@ -84,7 +84,8 @@ class ComputedTorqueResult:
     """joint_torques: the 17 λ in paper order [N·m]; foot_torques (2 × 2): (T_x, T_y) per sole (left,
     right), sole frame [N·m], zero for the swing foot; sole_wrenches (2 × 6): ground on foot, sole frame;
     qacc: the resulting q̈ of the host model; limited (2 × 2): which foot torques sit at an eq. 4 limit;
-    task_acceleration: W2 q̈ + J̇q̇ of the task rows (COG x, y differ from the command where limited)."""
+    task_acceleration: W2 q̈ + J̇q̇ of the task rows (COG x, y differ from the command where limited);
+    joint_inertia: M_ii of the 17 joints (eq. 8's mass matrix at this configuration) [kg·m²]."""
 
     joint_torques: np.ndarray
     foot_torques: np.ndarray
@@ -92,6 +93,7 @@ class ComputedTorqueResult:
     qacc: np.ndarray
     limited: np.ndarray
     task_acceleration: np.ndarray
+    joint_inertia: np.ndarray
 
 
 def support_feet(support: SupportPhase) -> tuple[int, ...]:
@@ -261,6 +263,7 @@ class ComputedTorque:
             qacc=qacc,
             limited=flags,
             task_acceleration=achieved,
+            joint_inertia=self._mass[self.robot.dof_adr, self.robot.dof_adr].copy(),
         )
 
 

@@ -94,6 +94,7 @@ class ComputedTorqueWalkController:
         self._integral = np.zeros(0)
         self._t0_ns = 0
         self._start_offset: np.ndarray | None = None
+        self._settle = Quintic(0.0, settle_s, BoundaryState(0.0), BoundaryState(1.0))  # s(t): 0 → 1
         self.last_reference: ReferenceState | None = None
         self.last_limited = np.zeros((2, 2), dtype=bool)
 
@@ -135,7 +136,7 @@ class ComputedTorqueWalkController:
         self.last_limited = result.limited
         tau = result.joint_torques.copy()
         if self.observer is not None:
-            tau -= self.observer.update(qpos, qvel, result.qacc, tau)
+            tau -= self.observer.update(qvel, result.qacc, result.joint_inertia)
         return self._joint_setpoints(state, ref, tau, result.foot_torques, feet)
 
     # --- the task-space law (eq. 9) --------------------------------------------------------------------------
@@ -178,7 +179,7 @@ class ComputedTorqueWalkController:
         fading out with a fifth-order blend over ``settle_s``: x_ref + offset (1 − s(t))."""
         if self._start_offset is None or self._start_offset.shape != dx.shape:
             self._start_offset = -dx.copy() if t < self.settle_s else np.zeros_like(dx)
-        s, sd, sdd = Quintic(0.0, self.settle_s, BoundaryState(0.0), BoundaryState(1.0)).evaluate(min(t, self.settle_s))
+        s, sd, sdd = self._settle.evaluate(min(t, self.settle_s))
         o = self._start_offset
         return o * (1.0 - s), -o * sd, -o * sdd
 

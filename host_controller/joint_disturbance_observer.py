@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import mujoco
 import numpy as np
 
 from dbc import joint_drives
@@ -35,24 +34,16 @@ class JointDisturbanceObserver:
         self.alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * cycle_s)
         self.limit = limit_share * np.array([d.tau_max for d in joint_drives().values()])
         self.estimate = np.zeros(len(self.limit))
-        self._data = mujoco.MjData(robot.model)
-        self._mass = np.zeros((robot.model.nv, robot.model.nv))
         self._last_qvel: np.ndarray | None = None
         self._predicted: deque[np.ndarray] = deque(maxlen=lag_cycles)
 
-    def update(self, qpos: np.ndarray, qvel: np.ndarray, qacc_model: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    def update(self, qvel: np.ndarray, qacc_model: np.ndarray, inertia: np.ndarray) -> np.ndarray:
         """This cycle's estimate d̂ [N·m] (17 joints, the paper's order) from the motion since the last cycle and
-        the model's q̈ of last cycle; remembers `qacc_model` (for this cycle's torques) for the next one."""
-        r = self.robot
-        dofs = r.dof_adr
+        the model's q̈ of last cycle; remembers `qacc_model` (for this cycle's torques) for the next one.
+        ``inertia``: M_ii of the 17 joints at this cycle's configuration (eq. 8's M, which computed torque has)."""
+        dofs = self.robot.dof_adr
         if self._last_qvel is not None and len(self._predicted) == self._predicted.maxlen:
             measured = (qvel[dofs] - self._last_qvel) / self.cycle_s
-            self._data.qpos[:] = qpos
-            mujoco.mj_kinematics(r.model, self._data)
-            mujoco.mj_comPos(r.model, self._data)
-            mujoco.mj_crb(r.model, self._data)
-            mujoco.mj_fullM(r.model, self._data, self._mass)
-            inertia = self._mass[dofs, dofs]
             raw = inertia * (measured - self._predicted[0]) + self.estimate  # last cycle's torques had d̂ taken off
             self.estimate += self.alpha * (raw - self.estimate)
             np.clip(self.estimate, -self.limit, self.limit, out=self.estimate)

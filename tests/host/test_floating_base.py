@@ -82,6 +82,6 @@ def test_joint_disturbance_observer_finds_a_constant_friction_torque_within_its_
     qvel, estimate = np.zeros(nv), np.zeros(17)
     for _ in range(500):
         qvel[robot.dof_adr] += (friction - estimate) / inertia * DT
-        estimate = dob.update(qpos, qvel, np.zeros(nv), np.zeros(17))
+        estimate = dob.update(qvel, np.zeros(nv), inertia)
     np.testing.assert_allclose(estimate[1:], friction[1:], rtol=1e-3)
     assert estimate[0] == pytest.approx(-dob.limit[0])
