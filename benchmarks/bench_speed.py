@@ -33,7 +33,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench import scenario as scenarios  # noqa: E402
+from bench.runner import scenario as scenarios  # noqa: E402
 from bench.runner.run import BenchRun, RunOptions  # noqa: E402
 from bench.runner.scenario import SCENARIO_DIR  # noqa: E402
 

@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench import campaign as campaigns  # noqa: E402
+from bench.experiments import campaign as campaigns  # noqa: E402
 from bench.experiments.cluster import (  # noqa: E402
     ClusterSpec,
     connect,

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import ast
+import importlib
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -105,3 +107,29 @@ def test_the_layer_check_sees_an_import_inside_a_function(tmp_path):
     module = tmp_path / "m.py"
     module.write_text("def f():\n    from bench.cli import main\n    import canbus.frame\n")
     assert imported_modules(module) == {"bench.cli", "canbus.frame"}
+
+
+def unresolved_imports(path: Path) -> list[str]:
+    """The project names ``path`` imports (``from pkg.mod import name``, also inside functions) that do not exist:
+    neither a module nor an attribute of the module named."""
+    missing = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module):
+            continue
+        if node.module.split(".")[0] not in PACKAGES:
+            continue
+        if importlib.util.find_spec(node.module) is None:
+            missing.append(node.module)
+            continue
+        module = importlib.import_module(node.module)
+        for alias in node.names:
+            name = f"{node.module}.{alias.name}"
+            if not hasattr(module, alias.name) and importlib.util.find_spec(name) is None:
+                missing.append(name)
+    return missing
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "benchmarks").glob("*.py")), ids=lambda p: p.name)
+def test_a_benchmark_imports_only_what_the_project_has(path):
+    """Benchmarks are not run by the suite; a module moved under them must still fail here."""
+    assert not unresolved_imports(path)
