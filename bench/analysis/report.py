@@ -3,7 +3,8 @@
 * COG and ZMP: the plant's centre of mass (ground projection) and ZMP from ``/ground_truth``, over time and in
   the ground plane with the support polygon (convex hull of the l_x × l_y sole plates in contact, eq. 4, at the
   sole sites of the attached model). The log does not carry the host's references, so they are not drawn.
-* joint tracking: setpoint vs feedback position per joint (decoded SETPOINT_*/FEEDBACK_* channels);
+* joint tracking: setpoint vs feedback position per joint (SETPOINT_*/FEEDBACK_* frames, decoded by the bench's
+  codec as the logger decodes them);
 * ankle torques T_x, T_y of the foot F/T sensors against their eq. 4 limits ±0.5·F_z·l_y and ±0.5·F_z·l_x;
 * bus load over time per bus (exact bits of each frame, summed per window);
 * latency histograms: queued → received of every frame, per bus;
@@ -15,7 +16,6 @@ from __future__ import annotations
 import html
 import math
 import tempfile
-from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,13 +28,16 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from bench.analysis.timing_analysis import HOST_TOPIC, TimingReport, analyse_log
-from bench.log.log_reader import BenchLogReader
-from bench.log.logged_frames import LoggedFrames, logged_frames
+from bench.log.log_reader import BenchLogReader, LogMessage, LogRecords
+from bench.log.logged_frames import LoggedFrames, frame_topics, frames_of
+from canbus.codec import BusCodec
 from canbus.frame_length_bulk import exact_bits_many
 from canbus.matrix import CommunicationMatrix
 from host_controller.contact_limits import FootContact
 
 LOAD_WINDOW_NS = 10_000_000
+TRUTH_TOPIC = "/ground_truth"
+REFERENCE_TOPIC = "/host/reference"
 SIDES = ("l", "r")
 POLYGON_SNAPSHOTS = 5
 POLYGONS_PER_WINDOW = 12  # support polygons drawn per ground-plane window (the instants spread over the run)
@@ -58,14 +61,16 @@ def write_report(log: BenchLogReader, out_dir: Path) -> Report:
     matrix = log.matrix()
     report = Report(out_dir / "index.html")
     sections: list[tuple[str, str]] = []
-    topics = defaultdict(list)  # one pass over the log
-    for m in log.messages([t for t in log.topics if not t.endswith("/frames")]):
-        topics[m.topic].append(m)
-    frames = logged_frames(log)
+    frame_channels = frame_topics(log)
+    wanted = [t for t in (*frame_channels, TRUTH_TOPIC, REFERENCE_TOPIC, HOST_TOPIC) if t in log.topics]
+    found = log.read(wanted, columns=frame_channels)  # one pass over the log, only the channels drawn
+    frames = frames_of(found)
+    truth, reference = _messages(found, TRUTH_TOPIC), _messages(found, REFERENCE_TOPIC)
+    codecs = {name: BusCodec(bus) for name, bus in matrix.buses.items()}
     plots = (
-        ("COG and ZMP", "cog_zmp.png", lambda p: _cog_zmp(log, topics["/ground_truth"], topics["/host/reference"], p)),
-        ("Joint tracking", "joints.png", lambda p: _joints(topics, matrix, p)),
-        ("Ankle torques and their eq. 4 limits", "ankle_torques.png", lambda p: _ankle_torques(topics, p)),
+        ("COG and ZMP", "cog_zmp.png", lambda p: _cog_zmp(log, truth, reference, p)),
+        ("Joint tracking", "joints.png", lambda p: _joints(frames, codecs, matrix, p)),
+        ("Ankle torques and their eq. 4 limits", "ankle_torques.png", lambda p: _ankle_torques(frames, codecs, p)),
         ("Bus load", "bus_load.png", lambda p: _bus_load(frames, matrix, p)),
         ("Frame latency (queued → received)", "latency.png", lambda p: _latency(frames, p)),
     )
@@ -77,7 +82,7 @@ def write_report(log: BenchLogReader, out_dir: Path) -> Report:
         else:
             report.missing.append(title)
             sections.append((title, "<p>not in this log</p>"))
-    host = [m.data for m in topics[HOST_TOPIC]]  # the frames and host records already read and checked
+    host = found.of([HOST_TOPIC]).records  # the frames and host records already read and checked
     sections.append(("Timing", _timing_table(analyse_log(log, matrix, frames=frames, host=host))))
     report.index.write_text(_page(log, sections))
     return report
@@ -134,7 +139,7 @@ def _cog_zmp(log: BenchLogReader, truth: list, reference: list, path: Path) -> b
         ax.set(xlabel="x [m]", title=f"ground plane, x {lo:.2f} to {hi:.2f} m")
     windows[0].set_ylabel("y [m]")
     windows[0].legend(fontsize=7)
-    fig.tight_layout()
+    fig.tight_layout()  # twice (again in _save): the equal-aspect windows settle only in the second pass
     return _save(fig, path)
 
 
@@ -177,17 +182,33 @@ def _support_polygons(log: BenchLogReader, truth: list, count: int = POLYGON_SNA
     return polygons
 
 
-def _joints(topics: dict[str, list], matrix: CommunicationMatrix, path: Path) -> bool:
+def _messages(found: LogRecords, topic: str) -> list[LogMessage]:
+    """The records of ``topic`` as messages (log time, record)."""
+    records = found.of([topic])
+    times = records.log_time_ns.tolist()
+    return [LogMessage(topic, t, t, r) for t, r in zip(times, records.records, strict=True)]
+
+
+def _names(codec: BusCodec) -> set[str]:
+    return {m.name for m in codec.bus.db.messages}
+
+
+def _joints(frames: LoggedFrames, codecs: dict[str, BusCodec], matrix: CommunicationMatrix, path: Path) -> bool:
     joints = list(matrix.joints.values())
-    if not any(topics.get(f"/can/{j.bus}/{j.feedback}") for j in joints):
+    series = {
+        (joint.name, message): frames.signals(codecs[joint.bus], message, ["position"])
+        for joint in joints
+        for message in (joint.setpoint, joint.feedback)
+    }
+    if not any(len(series[j.name, j.feedback][0]) for j in joints):
         return False
     columns = 4
     fig, axes = plt.subplots(-(-len(joints) // columns), columns, figsize=(14, 2.2 * -(-len(joints) // columns)))
     for ax, joint in zip(axes.flat, joints, strict=False):
         for message, style in ((joint.setpoint, "-"), (joint.feedback, "--")):
-            series = [(m.log_time_ns / 1e9, m.data["position"]) for m in topics.get(f"/can/{joint.bus}/{message}", [])]
-            if series:
-                ax.plot(*zip(*series, strict=True), style, label=message.split("_")[0].lower())
+            t, values = series[joint.name, message]
+            if len(t):
+                ax.plot(t / 1e9, values["position"], style, label=message.split("_")[0].lower())
         ax.set_title(joint.name, fontsize=9)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(joints) :]:
@@ -197,16 +218,19 @@ def _joints(topics: dict[str, list], matrix: CommunicationMatrix, path: Path) ->
     return _save(fig, path)
 
 
-def _ankle_torques(topics: dict[str, list], path: Path) -> bool:
+def _ankle_torques(frames: LoggedFrames, codecs: dict[str, BusCodec], path: Path) -> bool:
     foot = FootContact()
     series = {}
     for side in SIDES:
-        forces = [m for t, ms in topics.items() if t.endswith(f"/FT_FORCES_{side.upper()}") for m in ms]
-        torques = [m for t, ms in topics.items() if t.endswith(f"/FT_TORQUES_{side.upper()}") for m in ms]
-        if forces and torques:
-            t = np.array([m.log_time_ns for m in torques], dtype=float)
-            fz = np.interp(t, [m.log_time_ns for m in forces], [m.data["fz"] for m in forces])
-            series[side] = np.column_stack([t, [m.data["tx"] for m in torques], [m.data["ty"] for m in torques], fz])
+        forces_name, torques_name = f"FT_FORCES_{side.upper()}", f"FT_TORQUES_{side.upper()}"
+        bus = next((b for b, c in codecs.items() if {forces_name, torques_name} <= _names(c)), None)
+        if bus is None:
+            continue
+        t_f, forces = frames.signals(codecs[bus], forces_name, ["fz"])
+        t, torques = frames.signals(codecs[bus], torques_name, ["tx", "ty"])
+        if len(t_f) and len(t):
+            fz = np.interp(t, t_f, forces["fz"])
+            series[side] = np.column_stack([t, torques["tx"], torques["ty"], fz])
     if not series:
         return False
     fig, axes = plt.subplots(len(series), 2, figsize=(12, 3.2 * len(series)), squeeze=False)

@@ -16,6 +16,8 @@ from operator import itemgetter
 import numpy as np
 
 from bench.log.log_reader import BenchLogReader, LogRecords
+from canbus.codec import BusCodec
+from canbus.frame import Frame
 from canbus.frame_length_bulk import CLASSIC_BYTES
 
 FRAME_TOPIC_SUFFIX = "/frames"
@@ -52,6 +54,33 @@ class LoggedFrames:
     def bus_names(self) -> list[str]:
         """The bus of every frame."""
         return np.array(self.buses, dtype=object)[self.bus].tolist() if len(self) else []
+
+    def signals(self, codec: BusCodec, message: str, names: Iterable[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The frames of DBC ``message`` on ``codec``'s bus decoded by the bench's codec (as the logger decodes
+        them for the decoded channels): their log times [ns] and a float column per numeric signal of ``names``;
+        frames the codec rejects are left out. Equal payloads are decoded once (a standing robot repeats most)."""
+        info = codec.message(message)
+        names = list(names)
+        if codec.bus.name not in self.buses:
+            return np.zeros(0, np.int64), {name: np.zeros(0) for name in names}
+        rows = np.flatnonzero(
+            (self.bus == self.buses.index(codec.bus.name))
+            & (self.frame_id == info.frame_id)
+            & (self.extended == info.is_extended_frame)
+        )
+        keys = np.concatenate([self.payload[rows], self.dlc[rows, None].astype(np.uint8)], axis=1)
+        unique, inverse = np.unique(keys.view(np.dtype((np.void, keys.shape[1]))).ravel(), return_inverse=True)
+        decoded = []
+        for key in unique.tolist():  # the codec's checks and counts, once per distinct payload
+            result = codec.decode(Frame(codec.bus.name, info.frame_id, key[: key[-1]], 0, info.is_extended_frame))
+            decoded.append(None if result is None else result.signals)
+        ok = np.array([d is not None for d in decoded], dtype=bool)
+        valid = [d for d in decoded if d is not None]
+        position = np.cumsum(ok) - 1  # of a distinct payload among the valid ones
+        keep = ok[inverse.ravel()]
+        at = position[inverse.ravel()[keep]]
+        columns = {name: np.array([d[name] for d in valid], dtype=float)[at] for name in names}
+        return self.end_ns[rows[keep]], columns
 
 
 def frame_topics(log: BenchLogReader, buses: Iterable[str] | None = None) -> list[str]:

@@ -18,14 +18,31 @@ REFERENCE = Path(__file__).resolve().parents[1] / "reference_logs" / "stand.mcap
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_report_of_a_log_without_plant_or_signals_says_what_is_missing(tmp_path, capsys):
+def test_report_of_a_log_without_plant_says_what_is_missing_and_draws_joints_from_the_raw_frames(
+    tmp_path, monkeypatch, capsys
+):
+    """A log of raw frames only (no plant, no decoded channels): the joint plot decodes the frames themselves."""
     log = tmp_path / "small.mcap"
     write_small_log(log)
+    figures = {}
+    save = report_module._save
+
+    def capture(fig, path):
+        figures[Path(path).name] = fig
+        return save(fig, path)
+
+    monkeypatch.setattr(report_module, "_save", capture)
+    monkeypatch.setattr(report_module.plt, "close", lambda fig: None)
     out = tmp_path / "report"
     assert main(["report", str(log), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "with 2 plots" in printed and "COG and ZMP: not in this log" in printed
+    assert "with 3 plots" in printed and "COG and ZMP: not in this log" in printed
+    assert "Ankle torques and their eq. 4 limits: not in this log" in printed
     assert (out / "bus_load.png").exists() and not (out / "cog_zmp.png").exists()
+    knee = next(ax for ax in figures["joints.png"].axes if ax.get_title() == "knee_l")
+    (feedback,) = knee.get_lines()  # no setpoint frames in this log
+    assert list(feedback.get_xdata()) == pytest.approx([k * 1e-3 + 240e-6 for k in range(20)])
+    assert list(feedback.get_ydata()) == pytest.approx([0.01 * k for k in range(20)], abs=1e-4)
 
 
 def test_report_bad_input_exits_2_with_one_line(tmp_path, capsys):
