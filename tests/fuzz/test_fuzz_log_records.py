@@ -27,7 +27,7 @@ FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthChe
 READS = {  # the channels each command reads
     "timing": lambda topic: topic.endswith("/frames") or topic == "/timing/host",
     "render": lambda topic: topic == "/ground_truth",
-    "report": lambda topic: True,
+    "report": lambda topic: topic.endswith("/frames") or topic in ("/ground_truth", "/host/reference", "/timing/host"),
     "replay": lambda topic: topic.endswith("/frames"),
     "export": lambda topic: topic.endswith("/frames"),
 }
