@@ -18,21 +18,27 @@ REFERENCE = Path(__file__).resolve().parents[1] / "reference_logs" / "stand.mcap
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_report_of_a_log_without_plant_says_what_is_missing_and_draws_joints_from_the_raw_frames(
-    tmp_path, monkeypatch, capsys
-):
-    """A log of raw frames only (no plant, no decoded channels): the joint plot decodes the frames themselves."""
-    log = tmp_path / "small.mcap"
-    write_small_log(log)
-    figures = {}
+@pytest.fixture
+def figures(monkeypatch) -> dict:
+    """The report's figures by file name, kept open when saved (caught before matplotlib closes them)."""
+    caught = {}
     save = report_module._save
 
     def capture(fig, path):
-        figures[Path(path).name] = fig
+        caught[Path(path).name] = fig
         return save(fig, path)
 
     monkeypatch.setattr(report_module, "_save", capture)
     monkeypatch.setattr(report_module.plt, "close", lambda fig: None)
+    return caught
+
+
+def test_report_of_a_log_without_plant_says_what_is_missing_and_draws_joints_from_the_raw_frames(
+    tmp_path, figures, capsys
+):
+    """A log of raw frames only (no plant, no decoded channels): the joint plot decodes the frames themselves."""
+    log = tmp_path / "small.mcap"
+    write_small_log(log)
     out = tmp_path / "report"
     assert main(["report", str(log), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -62,19 +68,10 @@ def test_report_bad_input_exits_2_with_one_line(tmp_path, capsys):
         assert message in err and err.count("\n") == 1, err
 
 
-def test_report_of_a_bench_run_has_every_plot_drawing_the_logs_data_and_the_timing_table(tmp_path, monkeypatch, capsys):
+def test_report_of_a_bench_run_has_every_plot_drawing_the_logs_data_and_the_timing_table(tmp_path, figures, capsys):
     """What the figures hold, caught before they are saved: the knee's setpoint and feedback lines are the logged
     positions, the COG line the ground truth's, and the bus-load steps of can1 the exact bits of its frames per
     10 ms (frame lengths from the bit-by-bit reference, tests/can_reference.py), as a share of 1 Mbit/s."""
-    figures = {}
-    save = report_module._save
-
-    def capture(fig, path):
-        figures[Path(path).name] = fig
-        return save(fig, path)
-
-    monkeypatch.setattr(report_module, "_save", capture)
-    monkeypatch.setattr(report_module.plt, "close", lambda fig: None)
     out = tmp_path / "report"
     assert main(["report", str(REFERENCE), "-o", str(out)]) == 0
     assert "with 5 plots" in capsys.readouterr().out
