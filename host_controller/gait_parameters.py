@@ -34,7 +34,10 @@ class GaitParameters:
     start_time / stop_time [s] of the double-support shifts from standing and back, first_swing side,
     arm_swing [rad] shoulder-pitch amplitude opposite to the legs, pelvis_yaw_amplitude [rad],
     step_adjustment: re-plan the next landing from the measured capture point each host cycle
-    (:mod:`capture_point`, impedance control only).
+    (:mod:`capture_point`, impedance control only), multibody_zmp: the COG reference of eq. 6–7 corrected for
+    the legs' dynamics on the host's model (:mod:`multibody_zmp`; impedance control, fixed footstep plan),
+    hold_swing: the swing leg turned against the stance leg's measured deviation from the inverse kinematics
+    (``ImpedanceWalkController._hold_swing``; impedance control).
     """
 
     speed: float = 0.667
@@ -55,6 +58,8 @@ class GaitParameters:
     arm_swing: float = 0.0
     pelvis_yaw_amplitude: float = 0.0
     step_adjustment: bool = False
+    multibody_zmp: bool = False
+    hold_swing: bool = False
     foot: FootContact = field(default_factory=FootContact)
 
     def __post_init__(self) -> None:
@@ -64,6 +69,8 @@ class GaitParameters:
             raise ValueError("speed must be positive when step_time is derived")
         if self.lateral_zmp_offset < 0.0:
             raise ValueError("step width too small for the lateral ZMP choice")
+        if self.multibody_zmp and self.step_adjustment:
+            raise ValueError("multibody_zmp is computed for a fixed footstep plan: not with step_adjustment")
 
     @property
     def step_duration(self) -> float:

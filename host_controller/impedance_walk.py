@@ -9,6 +9,10 @@
 With ``gait.step_adjustment`` the next landing is re-planned every host cycle from the capture point the host
 measures (:mod:`capture_point`), and the references after it from the new footsteps (eq. 6–7).
 
+For fast gaits: ``gait.multibody_zmp`` corrects the COG reference of eq. 6–7 for the legs' own dynamics, which the
+lumped-mass model leaves out (:mod:`multibody_zmp`); ``gait.hold_swing`` keeps the swing foot on its path where the
+stance leg is not where the inverse kinematics put it (`_hold_swing`).
+
 At start the robot is brought from the pose it stands in to the gait's standing pose with a fifth-order blend
 over ``settle_s``; the gait (which itself starts and ends standing) follows.
 """
@@ -27,6 +31,7 @@ from host_controller.host import JointSetpoints
 from host_controller.impedance_gains import CascadeGains, DesiredPoles, PendulumModel, design_cascade_gains
 from host_controller.inverse_dynamics import InverseDynamics
 from host_controller.inverse_kinematics import IkSolution, InverseKinematics
+from host_controller.multibody_zmp import MultibodyCogCorrection
 from host_controller.quintic import BoundaryState, Quintic
 from host_controller.reference_trajectory import ReferenceGenerator, ReferenceState, SupportPhase
 from host_controller.robot_model import JOINT_NAMES
@@ -99,6 +104,7 @@ class ImpedanceWalkController:
         self.capture_error = TiltCapturePointEstimate(gait.z_cog, cycle_s)
         self.last_adjustment: StepAdjustment | None = None
         self.adjustments = 0  # landings moved (re-plans of the reference)
+        self.cog_correction = MultibodyCogCorrection(self.reference, gait, cycle_s) if gait.multibody_zmp else None
 
     def start(self, t_ns: int, state: RobotState) -> None:
         self._t0_ns = t_ns
@@ -141,6 +147,8 @@ class ImpedanceWalkController:
         if self.stepper is not None:
             self._adjust_landing(t_gait, state)
         ref = self.reference.sample(t_gait)
+        if self.cog_correction is not None:
+            ref = self.cog_correction.apply(ref)
         if self.stepper is not None:
             ref = self._keep_clearance(ref)
         self.last_reference = ref
@@ -149,6 +157,8 @@ class ImpedanceWalkController:
         tau = self._feed_forward(solution, ref) if self.feed_forward else np.zeros_like(q)
         if self.impedance:
             self._adapt(q, ref, state)
+            if self.gait.hold_swing:
+                self._hold_swing(q, solution.q, ref, state)
         return JointSetpoints(q, qd, tau)
 
     def _adjust_landing(self, t: float, state: RobotState) -> None:
@@ -224,6 +234,25 @@ class ImpedanceWalkController:
                 delta = self.ankles[key].update(angle, rate, torque, fz, self.cycle_s, reference)
                 self.adaptation[key] = delta
                 q[joint] += delta
+
+    def _hold_swing(self, q: np.ndarray, planned: np.ndarray, ref: ReferenceState, state: RobotState) -> None:
+        """The swing foot kept on its reference path where the stance leg is not where the inverse kinematics put it.
+
+        The stance leg's joints differ from the solution ``planned`` by the ankle adaptation of Fig. 10 and by what
+        the joint loops do not follow under the stride's load; either turns the whole robot about the stance sole,
+        and the swing foot with it. At 1.0 m/s the stance leg's errors (ankle 0.9°, knee 0.4°, hip 0.3° late in
+        the single support) pitched the robot 1.5° forward: the swing foot, 0.45 m ahead and 1–2 cm above the
+        ground, came 7–9 mm lower with its toe 1.5° down, struck the ground 0.1 s early and landed 12 cm short.
+        So the swing leg's joints take the opposite turn of the measured one (encoders, 0.8 ms old;
+        `InverseKinematics.hold_swing_sole`): the stance leg's deviation moves the body, not the landing."""
+        if ref.support is SupportPhase.DOUBLE:
+            return
+        stance = 0 if ref.support is SupportPhase.LEFT else 1
+        legs = slice(6 * stance, 6 * stance + 6)
+        deviation = state.q[legs] - planned[legs]
+        rotations = list(zip(range(6 * stance, 6 * stance + 6), deviation.tolist(), strict=True))
+        swing = 1 - stance
+        q[6 * swing : 6 * swing + 6] += self.ik.hold_swing_sole(stance, rotations)
 
     @staticmethod
     def gain_table(gains: dict[str, CascadeGains]) -> dict[str, dict[str, float]]:

@@ -227,6 +227,28 @@ class InverseKinematics:
         q, qd, base = qpos[r.qpos_adr], qdot[r.dof_adr], qpos[self._base_qpos].copy()
         return IkSolution(q, qd, base, residual, iterations, clamped, qpos.copy(), qdot.copy())
 
+    def hold_swing_sole(self, stance: int, rotations: list[tuple[int, float]]) -> np.ndarray:
+        """Changes of the swing leg's six joints [rad] that keep the swing sole where the last `solve` put it
+        relative to the stance sole, when the stance leg's joints ``rotations`` ((index in JOINT_NAMES, angle
+        [rad]), e.g. the ankle adaptation of Fig. 10) are turned on top of that solution.
+
+        With the stance sole on the ground a stance joint turned by δ turns everything above it about the joint's
+        axis a (world, through its anchor o) by δ: the swing sole by δ·a about o. The swing leg cancels that to
+        first order, J_swing·Δq = (δ·a × (p_sole − o), δ·a), with J_swing the swing sole's 6×6 Jacobian of its leg
+        joints at the last solution (``stance``: 0 left, 1 right)."""
+        r, m, d = self.robot, self.robot.model, self.data
+        swing = 1 - stance
+        site = r.sole_sites[swing]
+        twist = np.zeros(6)
+        for index, angle in rotations:
+            joint = m.dof_jntid[r.dof_adr[index]]
+            axis, anchor = d.xaxis[joint], d.xanchor[joint]
+            twist[:3] += angle * np.cross(axis, d.site_xpos[site] - anchor)
+            twist[3:] += angle * axis
+        rows = slice(6 + 6 * swing, 12 + 6 * swing)
+        cols = r.dof_adr[6 * swing : 6 * swing + 6]
+        return _dls(self._jac[rows][:, cols], twist, self.config.damping)
+
     def task_values(self, qpos: np.ndarray) -> TaskTarget:
         """Forward kinematics: the task variables of a full qpos (torso and sole yaw from the rotation
         matrices; soles are assumed level). For tests and for the start pose."""

@@ -71,6 +71,14 @@ SCHEMA = {
                     "type": "boolean",
                     "description": "re-plan the next landing from the measured capture point (impedance control)",
                 },
+                "multibody_zmp": {
+                    "type": "boolean",
+                    "description": "COG reference corrected for the legs' dynamics (impedance control, fixed plan)",
+                },
+                "hold_swing": {
+                    "type": "boolean",
+                    "description": "swing leg turned against the stance leg's measured deviation (impedance control)",
+                },
             },
         },
         "plant": {
@@ -197,10 +205,13 @@ def load(name_or_path: str) -> Scenario:
         PushSpec(p["start"], p["duration"], tuple(p["force"]), p.get("body", "torso")) for p in raw.get("push", [])
     )
     gait, controller = raw.get("gait", {}), raw.get("host", {}).get("controller", "impedance")
-    if gait.get("step_adjustment") and controller != "impedance":
-        raise ScenarioError(
-            f'{path.name}: gait.step_adjustment: true needs host.controller = "impedance" (not {controller!r})'
-        )
+    for option in ("step_adjustment", "multibody_zmp", "hold_swing"):
+        if gait.get(option) and controller != "impedance":
+            raise ScenarioError(
+                f'{path.name}: gait.{option}: true needs host.controller = "impedance" (not {controller!r})'
+            )
+    if gait.get("multibody_zmp") and gait.get("step_adjustment"):
+        raise ScenarioError(f"{path.name}: gait.multibody_zmp needs a fixed footstep plan: not with step_adjustment")
     try:
         faults = parse_faults(raw.get("fault", []), path)
     except ConfigError as exc:
