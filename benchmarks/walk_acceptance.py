@@ -4,10 +4,10 @@ harness (all frames over the CAN timing models), judged from the plant's ground 
     .venv/bin/python benchmarks/walk_acceptance.py [scenario ...] [--ideal] [--jobs N]
 
 Scenarios are the shipped TOML files (default: walk slow_walk curve uneven push). Per run it prints: fell or not
-(base below ``[pass] min_base_height``), distance, the mean COM speed of the steady part (single supports 2 …
-n − 1 of the reference timeline) against the command, the mean step length (advance of a landing over the
-previous one, along the walking direction at that step), lateral drift (largest |y| of the base; for curves the
-heading change instead), the largest ankle torque relative to its eq. 4 limit (|T_x|/(0.5·F_z·l_y),
+(base below ``[pass] min_base_height``), the base's lowest height, distance, the mean COM speed of the steady
+part (single supports 2 … n − 1 of the reference timeline) against the command, the mean step length (advance
+of a landing over the previous one, along the walking direction at that step), lateral drift (largest |y| of the
+base; for curves the heading change instead), the largest ankle torque relative to its eq. 4 limit (|T_x|/(0.5·F_z·l_y),
 |T_y|/(0.5·F_z·l_x) in the sole frame while F_z > 40 N, from the plant's contact wrenches), and the host's compute
 time per cycle (median, max, from ``host.reports``). ``--ideal``: sensor noise and gear friction off.
 """
@@ -32,6 +32,7 @@ TICK_S = 400e-6
 class Result:
     name: str
     fell: bool
+    base_min: float
     distance: float
     speed: float
     command: float
@@ -142,6 +143,7 @@ def run(name: str, ideal: bool = False) -> Result:
     compute = (float(np.median(reports)) * 1e-6, float(np.max(reports)) * 1e-6) if reports else (0.0, 0.0)
     distance = float(data[-1, 1] - data[0, 1])
     drift = float(np.max(np.abs(data[:, 5])))
+    base_min = float(np.min(data[:, 6]))
     turn = float(data[-1, 7] - data[0, 7])
     command = gait.step_length / gait.step_duration
     crit = sc.passing
@@ -157,6 +159,7 @@ def run(name: str, ideal: bool = False) -> Result:
     return Result(
         name + (" (ideal)" if ideal else ""),
         fell,
+        base_min,
         distance,
         speed,
         command,
@@ -189,7 +192,7 @@ def main() -> None:
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(run, args.scenarios, [args.ideal] * len(args.scenarios)))
     print(
-        f"{'run':18} {'fell':5} {'dist m':>7} {'speed m/s':>10} {'cmd':>6} {'err %':>6} {'step m':>7} "
+        f"{'run':18} {'fell':5} {'z min':>6} {'dist m':>7} {'speed m/s':>10} {'cmd':>6} {'err %':>6} {'step m':>7} "
         f"{'drift m':>8} {'turn °':>7} {'Tx/lim':>7} {'Ty/lim':>7} {'host ms med/max':>16} "
         f"{'sim s':>6} {'wall s':>7}  pass"
     )
@@ -197,7 +200,8 @@ def main() -> None:
         err = 100 * (r.speed / r.command - 1) if r.speed == r.speed else float("nan")
         verdict = "PASS" if all(r.passed.values()) else "FAIL " + ",".join(k for k, v in r.passed.items() if not v)
         print(
-            f"{r.name:18} {'yes' if r.fell else 'no':5} {r.distance:7.3f} {r.speed:10.3f} {r.command:6.3f} {err:6.1f} "
+            f"{r.name:18} {'yes' if r.fell else 'no':5} {r.base_min:6.3f} {r.distance:7.3f} {r.speed:10.3f} "
+            f"{r.command:6.3f} {err:6.1f} "
             f"{r.step_length:7.3f} {r.drift:8.3f} {math.degrees(r.turn):7.1f} {r.ankle_ratio[0]:7.2f} "
             f"{r.ankle_ratio[1]:7.2f} {r.compute_ms[0]:7.3f}/{r.compute_ms[1]:<8.3f} {r.sim_s:6.1f} {r.wall_s:7.1f}  "
             f"{verdict}"

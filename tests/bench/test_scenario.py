@@ -59,6 +59,14 @@ def test_every_shipped_scenario_loads_with_the_values_of_its_file(name):
             'name = "x"\nduration = 1\n[host]\ncontroller = "computed-torque"\n[gait]\nstep_adjustment = true\n',
             'bad.toml: gait.step_adjustment: true needs host.controller = "impedance"',
         ),
+        (
+            'name = "x"\nduration = 1\n[host]\ncontroller = "computed-torque"\n[gait]\nmultibody_zmp = true\n',
+            'bad.toml: gait.multibody_zmp: true needs host.controller = "impedance"',
+        ),
+        (
+            'name = "x"\nduration = 1\n[gait]\nmultibody_zmp = true\nstep_adjustment = true\n',
+            "bad.toml: gait.multibody_zmp needs a fixed footstep plan",
+        ),
     ],
 )
 def test_bad_scenarios_name_the_file_the_key_and_the_reason(tmp_path, text, message):
