@@ -242,7 +242,7 @@ class ImpedanceWalkController:
         the joint loops do not follow under the stride's load; either turns the whole robot about the stance sole,
         and the swing foot with it. At 1.0 m/s the stance leg's errors (ankle 0.9°, knee 0.4°, hip 0.3° late in
         the single support) pitched the robot 1.5° forward: the swing foot, 0.45 m ahead and 1–2 cm above the
-        ground, came 7–9 mm lower with its toe 1.5° down, struck the ground 0.1 s early and landed 12 cm short.
+        ground, came 7 mm lower with its toe 1.7° down, struck the ground 0.1 s early and landed 12 cm short.
         So the swing leg's joints take the opposite turn of the measured one (encoders, 0.8 ms old;
         `InverseKinematics.hold_swing_sole`): the stance leg's deviation moves the body, not the landing."""
         if ref.support is SupportPhase.DOUBLE:

@@ -232,10 +232,10 @@ class InverseKinematics:
         relative to the stance sole, when the stance leg's joints ``rotations`` ((index in JOINT_NAMES, angle
         [rad]), e.g. the ankle adaptation of Fig. 10) are turned on top of that solution.
 
-        With the stance sole on the ground a stance joint turned by δ turns everything above it about the joint's
-        axis a (world, through its anchor o) by δ: the swing sole by δ·a about o. The swing leg cancels that to
-        first order, J_swing·Δq = (δ·a × (p_sole − o), δ·a), with J_swing the swing sole's 6×6 Jacobian of its leg
-        joints at the last solution (``stance``: 0 left, 1 right)."""
+        With the stance sole on the ground a stance joint turned by δ (its child turned by δ about the joint's axis
+        a, world, through its anchor o) turns everything above it, the swing sole too, by −δ about a through o. The
+        swing leg cancels that to first order, J_swing·Δq = (δ·a × (p_sole − o), δ·a), with J_swing the swing
+        sole's 6×6 Jacobian of its leg joints at the last solution (``stance``: 0 left, 1 right)."""
         r, m, d = self.robot, self.robot.model, self.data
         swing = 1 - stance
         site = r.sole_sites[swing]
