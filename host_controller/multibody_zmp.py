@@ -36,6 +36,7 @@ from dataclasses import replace
 
 import mujoco
 import numpy as np
+from scipy.linalg import solve_banded
 
 from host_controller.gait_parameters import GaitParameters
 from host_controller.inverse_kinematics import InverseKinematics
@@ -81,29 +82,16 @@ def planned_zmp_offset(
 
 
 def cog_correction(offset: np.ndarray, a: float, dt: float) -> np.ndarray:
-    """δx (n × axes) with δẍ = a²·(δx + Δp), δx = 0 at both ends, by central differences (Thomas algorithm)."""
+    """δx (n × axes) with δẍ = a²·(δx + Δp), δx = 0 at both ends, by central differences (a banded solve)."""
     n = len(offset)
     h2a2 = (a * dt) ** 2
     out = np.zeros_like(offset)
     if n < 3:
         return out
     # rows k = 1 … n − 2: δx[k−1] − (2 + h²a²)·δx[k] + δx[k+1] = h²a²·Δp[k]
-    diag = -(2.0 + h2a2)
-    rhs = h2a2 * offset[1:-1]
-    m = n - 2
-    c = np.empty(m)
-    r = np.empty_like(rhs)
-    c[0] = 1.0 / diag
-    r[0] = rhs[0] / diag
-    for k in range(1, m):
-        denom = diag - c[k - 1]
-        c[k] = 1.0 / denom
-        r[k] = (rhs[k] - r[k - 1]) / denom
-    x = np.empty_like(rhs)
-    x[-1] = r[-1]
-    for k in range(m - 2, -1, -1):
-        x[k] = r[k] - c[k] * x[k + 1]
-    out[1:-1] = x
+    bands = np.empty((3, n - 2))
+    bands[0], bands[1], bands[2] = 1.0, -(2.0 + h2a2), 1.0
+    out[1:-1] = solve_banded((1, 1), bands, h2a2 * offset[1:-1])
     return out
 
 
