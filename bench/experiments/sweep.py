@@ -65,6 +65,12 @@ SCHEMA = {
                 {
                     "speed": number(0.05, 2.0, "commanded speed [m/s]"),
                     "step_length": number(0.05, 1.0, "step length [m]"),
+                    "impedance": table(
+                        {
+                            "multibody_zmp": {"type": "boolean", "description": "the multibody COG correction"},
+                            "hold_swing": {"type": "boolean", "description": "the swing leg held on its path"},
+                        }
+                    ),
                 },
                 ("speed", "step_length"),
             ),
@@ -81,23 +87,34 @@ class Setting:
     gyro_hz: float = 85.0
 
 
+@dataclass(frozen=True, order=True)
+class Gait:
+    """A commanded speed [m/s] with its step length [m] and the gait options the impedance controller walks it
+    with (computed torque has none)."""
+
+    speed: float
+    step_length: float
+    impedance: tuple[tuple[str, bool], ...] = ()
+
+
 @dataclass(frozen=True)
 class Sweep:
     name: str
     controllers: tuple[str, ...]
     settings: tuple[Setting, ...]
-    gaits: tuple[tuple[float, float], ...]  # (speed [m/s], step length [m]), slowest first
+    gaits: tuple[Gait, ...]  # slowest first
     n_steps: int = 6
     seed: int = 1
     expect_kmh: dict[str, float] = field(default_factory=dict)  # controller -> walks every gait up to this
 
     def trials(self) -> list[tuple[Setting, TrialSettings]]:
-        return [
-            (s, TrialSettings(c, v, step, self.n_steps, s.compute_ms, s.bitrate, s.gyro_hz, self.seed))
-            for s in self.settings
-            for c in self.controllers
-            for v, step in self.gaits
-        ]
+        return [(s, self._trial(s, c, g)) for s in self.settings for c in self.controllers for g in self.gaits]
+
+    def _trial(self, s: Setting, controller: str, g: Gait) -> TrialSettings:
+        options = g.impedance if controller == "impedance" else ()
+        return TrialSettings(
+            controller, g.speed, g.step_length, self.n_steps, s.compute_ms, s.bitrate, s.gyro_hz, self.seed, options
+        )
 
 
 def load(path: Path) -> Sweep:
@@ -112,11 +129,15 @@ def load(path: Path) -> Sweep:
         name=raw["name"],
         controllers=tuple(raw["controllers"]),
         settings=tuple(Setting(**s) for s in raw["setting"]),
-        gaits=tuple(sorted((g["speed"], g["step_length"]) for g in raw["gait"])),
+        gaits=tuple(sorted(_gait(g) for g in raw["gait"])),
         n_steps=raw.get("n_steps", 6),
         seed=raw.get("seed", 1),
         expect_kmh=raw.get("expect", {}),
     )
+
+
+def _gait(raw: dict) -> Gait:
+    return Gait(raw["speed"], raw["step_length"], tuple(sorted(raw.get("impedance", {}).items())))
 
 
 def trial_key(setting: Setting, trial: TrialSettings) -> str:

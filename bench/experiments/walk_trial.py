@@ -23,7 +23,9 @@ DISTANCE_SHARE = 0.8
 @dataclass(frozen=True)
 class TrialSettings:
     """controller: hold | impedance | computed-torque; speed [m/s]; step_length [m]; compute_ms: the host's
-    computation latency [ms]; bitrate: of every bus [bit/s]; gyro_hz: orientation sensor bandwidth [Hz]."""
+    computation latency [ms]; bitrate: of every bus [bit/s]; gyro_hz: orientation sensor bandwidth [Hz];
+    gait_options: further gait options of the controller ((name, value) pairs, e.g. fast_walk's
+    ``multibody_zmp``)."""
 
     controller: str
     speed: float
@@ -33,6 +35,7 @@ class TrialSettings:
     bitrate: int = 1_000_000
     gyro_hz: float = 85.0
     seed: int = 1
+    gait_options: tuple[tuple[str, bool], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,7 @@ def run_trial(settings: TrialSettings) -> TrialResult:
     from host_controller.inverse_kinematics import InverseKinematics
 
     gait = {"speed": settings.speed, "step_length": settings.step_length, "n_steps": settings.n_steps}
+    gait |= dict(settings.gait_options)
     matrix = CommunicationMatrix.load()
     matrix = replace(matrix, buses={n: replace(b, bitrate=settings.bitrate) for n, b in matrix.buses.items()})
     controller = make_controller(settings.controller, gait, latency_ms=settings.compute_ms)

@@ -35,7 +35,11 @@ def test_the_shipped_sweep_loads():
     sweep = load(SWEEP_DIR / "paper.toml")
     assert set(sweep.controllers) == {"computed-torque", "impedance"}
     assert len(sweep.trials()) == len(sweep.settings) * 2 * len(sweep.gaits)
-    assert [v for v, _ in sweep.gaits] == sorted(v for v, _ in sweep.gaits)
+    speeds = [g.speed for g in sweep.gaits]
+    assert speeds == sorted(speeds) and max(speeds) == pytest.approx(1.0)  # up to 3.6 km/h
+    fastest = {t.controller: t for _, t in sweep.trials() if t.speed == max(speeds)}
+    assert dict(fastest["impedance"].gait_options) == {"multibody_zmp": True, "hold_swing": True}  # fast_walk's
+    assert fastest["computed-torque"].gait_options == ()  # options of the impedance controller only
 
 
 @pytest.mark.parametrize(
@@ -45,6 +49,7 @@ def test_the_shipped_sweep_loads():
         (TINY.replace("compute_ms = 4.0", "compute_ms = -1.0"), "setting.0.compute_ms"),
         (TINY.replace("speed = 0.2", "speed = 9.0"), "gait.0.speed"),
         (TINY + '[[setting]]\nlabel = "paper"\n', "labels must differ"),
+        (TINY.replace("step_length = 0.2", "step_length = 0.2\nimpedance = { lift = true }"), "gait.0.impedance"),
     ],
 )
 def test_a_bad_sweep_file_names_the_key(tmp_path, text, message):
