@@ -213,7 +213,7 @@ def _joints(frames: LoggedFrames, codecs: dict[str, BusCodec], matrix: Communica
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(joints) :]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
+    next(ax for ax in axes.flat if ax.get_lines()).legend(fontsize=7)  # the first joint with frames
     fig.suptitle("joint position [rad]: setpoint vs feedback over t [s]")
     return _save(fig, path)
 

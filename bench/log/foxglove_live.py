@@ -71,7 +71,9 @@ class LiveView:
     :meth:`message` for each record (by the log's channel id), :meth:`stop` at the end.
 
     Topics in ``latched`` (the robot's geoms, which the log holds once) keep their last record, and it is sent
-    again when a client subscribes to them, so a viewer that connects mid-run still sees the robot."""
+    again when a client subscribes to them, so a viewer that connects mid-run still sees the robot. A latched
+    record goes out only once the SDK has the subscriber (``has_sinks``): its server reports a subscription
+    before it takes it in, and a record logged in between would reach nobody."""
 
     def __init__(
         self, address: LiveAddress, name: str = "johnnie-bench", latched: frozenset[str] = frozenset({ROBOT_TOPIC})
@@ -81,6 +83,7 @@ class LiveView:
         self.context = foxglove.Context()  # the bench's channels only, not the SDK's global context
         self._channels: dict[int, foxglove.Channel] = {}
         self._by_topic: dict[str, int] = {}
+        self._topics: dict[int, str] = {}
         self._latched_ids: set[int] = set()
         self._last: dict[int, tuple[int, bytes]] = {}  # latched channels: their last record (log time, data)
         self._resend: set[str] = set()  # latched topics a client subscribed to since the last record
@@ -115,6 +118,7 @@ class LiveView:
         """Advertise a channel of the log: its topic, schema (name, encoding, data) and message encoding."""
         name, encoding, data = schema
         self._by_topic[topic] = channel_id
+        self._topics[channel_id] = topic
         if topic in self.latched:
             self._latched_ids.add(channel_id)
         self._channels[channel_id] = foxglove.Channel(
@@ -128,16 +132,19 @@ class LiveView:
         """Send a record to the clients subscribed to its channel, and every ``TIME_EVERY_NS`` of log time the
         run's time. The subscriptions are counted here (the server's callbacks): with nobody subscribed to
         anything a record costs two comparisons and no call into the SDK."""
+        latched = channel_id in self._latched_ids
+        if latched:
+            self._last[channel_id] = (log_time_ns, data)
+            if self._subscribers.get(channel_id):  # sent below once the SDK has taken the subscription in
+                self._resend.add(self._topics[channel_id])
         if self._resend:  # subscribed on the server's thread: sent from this one (before a newer record)
             self._send_latched()
-        if channel_id in self._latched_ids:
-            self._last[channel_id] = (log_time_ns, data)
         if not self._subscriptions:  # nobody is watching
             return
         if log_time_ns >= self._next_time_ns:
             self._next_time_ns = log_time_ns + TIME_EVERY_NS
             self.server.broadcast_time(log_time_ns)
-        if self._subscribers.get(channel_id):
+        if not latched and self._subscribers.get(channel_id):
             self._channels[channel_id].log(data, log_time=log_time_ns)
 
     def subscribed(self, topic: str, change: int) -> None:
@@ -155,10 +162,12 @@ class LiveView:
         while self._resend:
             topic = self._resend.pop()
             channel_id = self._by_topic.get(topic)
-            if channel_id is None or channel_id not in self._last:
+            if channel_id is None:
                 continue
             channel = self._channels[channel_id]
-            if not channel.has_sinks():  # the server calls back before it has taken the subscription in
+            # no record yet (a client subscribed before the first one), or the server called back before it
+            # took the subscription in: kept until both are there
+            if channel_id not in self._last or not channel.has_sinks():
                 later.append(topic)
                 continue
             log_time_ns, data = self._last[channel_id]

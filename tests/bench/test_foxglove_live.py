@@ -18,8 +18,9 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from bench.log import foxglove_live
 from bench.log.foxglove_channels import ROBOT_TOPIC, TRANSFORMS_TOPIC, TRUTH_TOPIC
-from bench.log.foxglove_live import LiveAddress
+from bench.log.foxglove_live import LiveAddress, LiveView
 from bench.log.log_reader import BenchLogReader
 from bench.runner import scenario
 from bench.runner.run import BenchRun, RunOptions
@@ -167,3 +168,44 @@ def test_the_live_address_is_loopback_unless_named(text, address, loopback):
 def test_a_bad_port_is_refused():
     with pytest.raises(ValueError, match="port"):
         LiveAddress.parse("127.0.0.1:http")
+
+
+class _Channel:
+    """A stand-in for the SDK's channel: records only what it logs while it has a sink (a subscriber the SDK has
+    taken in), as the SDK does."""
+
+    def __init__(self, topic: str, **_: object) -> None:
+        self.topic, self.sinks, self.logged = topic, False, []
+
+    def has_sinks(self) -> bool:
+        return self.sinks
+
+    def log(self, data: bytes, log_time: int) -> None:
+        if self.sinks:
+            self.logged.append((data, log_time))
+
+    def close(self) -> None:
+        pass
+
+
+def test_the_robot_reaches_a_client_that_subscribed_before_the_sdk_took_it_in_and_before_the_first_record(
+    monkeypatch,
+):
+    """The server reports a subscription before its channel has the sink: the robot's one record, logged in
+    between, still goes out (once) as soon as the sink is there."""
+    monkeypatch.setattr(foxglove_live.foxglove, "Channel", _Channel)
+    view = LiveView(LiveAddress("127.0.0.1", 0))
+    try:
+        view.channel(1, ROBOT_TOPIC, ("foxglove.SceneUpdate", "protobuf", b""), "protobuf")
+        view.channel(2, SIGNAL_TOPIC, ("IMU_RATES", "jsonschema", b"{}"), "json")
+        robot = view._channels[1]
+        view.subscribed(ROBOT_TOPIC, +1)  # the server's callback: the SDK has no sink yet
+        view.message(1, 10, b"robot")
+        view.message(2, 20, b"{}")
+        assert robot.logged == []
+        robot.sinks = True
+        view.message(2, 30, b"{}")
+        view.message(2, 40, b"{}")
+        assert robot.logged == [(b"robot", 10)]
+    finally:
+        view.stop()
