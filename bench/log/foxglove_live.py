@@ -26,6 +26,7 @@ from bench.log.foxglove_channels import ROBOT_TOPIC
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 TIME_EVERY_NS = 20_000_000  # how often (log time) the server broadcasts the run's time
+LATCHED_RESENDS = 5  # a latched record goes again to a new subscriber with this many time broadcasts
 
 
 @dataclass(frozen=True)
@@ -71,9 +72,10 @@ class LiveView:
     :meth:`message` for each record (by the log's channel id), :meth:`stop` at the end.
 
     Topics in ``latched`` (the robot's geoms, which the log holds once) keep their last record, and it is sent
-    again when a client subscribes to them, so a viewer that connects mid-run still sees the robot. A latched
-    record goes out only once the SDK has the subscriber (``has_sinks``): its server reports a subscription
-    before it takes it in, and a record logged in between would reach nobody."""
+    again when a client subscribes to them, so a viewer that connects mid-run still sees the robot: with the next
+    ``LATCHED_RESENDS`` time broadcasts (every ``TIME_EVERY_NS`` of log time). Once is not enough: the SDK's
+    server reports a subscription before it has taken it in, and a record logged in between reaches nobody
+    (seen in CI); a scene update sent again only replaces the same entities."""
 
     def __init__(
         self, address: LiveAddress, name: str = "johnnie-bench", latched: frozenset[str] = frozenset({ROBOT_TOPIC})
@@ -83,10 +85,9 @@ class LiveView:
         self.context = foxglove.Context()  # the bench's channels only, not the SDK's global context
         self._channels: dict[int, foxglove.Channel] = {}
         self._by_topic: dict[str, int] = {}
-        self._topics: dict[int, str] = {}
         self._latched_ids: set[int] = set()
         self._last: dict[int, tuple[int, bytes]] = {}  # latched channels: their last record (log time, data)
-        self._resend: set[str] = set()  # latched topics a client subscribed to since the last record
+        self._resend: dict[str, int] = {}  # latched topics a client subscribed to -> resends left
         self._subscribers: dict[int, int] = {}  # log channel id -> clients subscribed (kept by the listener)
         self._subscriptions = 0  # their sum
         self._next_time_ns = -1
@@ -118,7 +119,6 @@ class LiveView:
         """Advertise a channel of the log: its topic, schema (name, encoding, data) and message encoding."""
         name, encoding, data = schema
         self._by_topic[topic] = channel_id
-        self._topics[channel_id] = topic
         if topic in self.latched:
             self._latched_ids.add(channel_id)
         self._channels[channel_id] = foxglove.Channel(
@@ -130,21 +130,18 @@ class LiveView:
 
     def message(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
         """Send a record to the clients subscribed to its channel, and every ``TIME_EVERY_NS`` of log time the
-        run's time. The subscriptions are counted here (the server's callbacks): with nobody subscribed to
-        anything a record costs two comparisons and no call into the SDK."""
-        latched = channel_id in self._latched_ids
-        if latched:
+        run's time (and the latched records due again). The subscriptions are counted here (the server's
+        callbacks): with nobody subscribed to anything a record costs two comparisons and no call into the SDK."""
+        if channel_id in self._latched_ids:
             self._last[channel_id] = (log_time_ns, data)
-            if self._subscribers.get(channel_id):  # sent below once the SDK has taken the subscription in
-                self._resend.add(self._topics[channel_id])
-        if self._resend:  # subscribed on the server's thread: sent from this one (before a newer record)
-            self._send_latched()
         if not self._subscriptions:  # nobody is watching
             return
         if log_time_ns >= self._next_time_ns:
             self._next_time_ns = log_time_ns + TIME_EVERY_NS
             self.server.broadcast_time(log_time_ns)
-        if not latched and self._subscribers.get(channel_id):
+            if self._resend:
+                self._send_latched()
+        if self._subscribers.get(channel_id):
             self._channels[channel_id].log(data, log_time=log_time_ns)
 
     def subscribed(self, topic: str, change: int) -> None:
@@ -155,24 +152,20 @@ class LiveView:
         self._subscribers[channel_id] = max(0, self._subscribers.get(channel_id, 0) + change)
         self._subscriptions = sum(self._subscribers.values())
         if change > 0 and topic in self.latched:
-            self._resend.add(topic)
+            self._resend[topic] = LATCHED_RESENDS
 
     def _send_latched(self) -> None:
-        later = []
-        while self._resend:
-            topic = self._resend.pop()
-            channel_id = self._by_topic.get(topic)
-            if channel_id is None:
-                continue
-            channel = self._channels[channel_id]
-            # no record yet (a client subscribed before the first one), or the server called back before it
-            # took the subscription in: kept until both are there
-            if channel_id not in self._last or not channel.has_sinks():
-                later.append(topic)
+        """The latched records due again (from this thread, before a newer record of theirs)."""
+        for topic, left in list(self._resend.items()):
+            channel_id = self._by_topic[topic]
+            if channel_id not in self._last:  # subscribed before the first record: it goes out when logged
                 continue
             log_time_ns, data = self._last[channel_id]
-            channel.log(data, log_time=log_time_ns)
-        self._resend.update(later)
+            self._channels[channel_id].log(data, log_time=log_time_ns)
+            if left > 1:
+                self._resend[topic] = left - 1
+            else:
+                self._resend.pop(topic, None)
 
     def stop(self) -> None:
         for channel in self._channels.values():

@@ -34,6 +34,7 @@ SIGNAL_TOPIC = "/can/can0/IMU_RATES"
 WANTED = (SIGNAL_TOPIC, TRANSFORMS_TOPIC, ROBOT_TOPIC, TRUTH_TOPIC)
 MESSAGE_DATA = 0x01  # the server's binary opcode: subscription id (u32), log time (u64), payload
 RUN_S = 1.5  # simulated seconds: several seconds of wall time to connect and receive in
+READVERTISE_S = 2.0  # wall seconds a client waits for every wanted channel's advertisement before reconnecting
 
 
 def _free_port() -> int:
@@ -58,13 +59,30 @@ def _connect(port: int, deadline: float):
 
 
 def _receive(port: int, deadline: float) -> tuple[dict[str, dict], dict[str, list[tuple[int, bytes]]]]:
-    """Subscribe to WANTED as they are advertised; (advertised channels by topic, received records per topic)."""
-    channels: dict[str, dict] = {}
+    """Subscribe to WANTED as they are advertised; (advertised channels by topic, received records per topic).
+
+    A client that connects while the logger creates a channel can miss that channel's advertisement (seen with
+    foxglove-sdk 0.30.3 for /3d/robot, created at the logger's start): like a viewer's user, the client connects
+    again once if a wanted channel is not advertised within ``READVERTISE_S`` of the first advertisement."""
     received: dict[str, list[tuple[int, bytes]]] = {t: [] for t in WANTED}
+    channels = _session(port, deadline, received, READVERTISE_S)
+    if not set(WANTED) <= channels.keys():
+        channels = _session(port, deadline, received, None)
+    return channels, received
+
+
+def _session(port: int, deadline: float, received: dict, patience_s: float | None) -> dict[str, dict]:
+    """One connection: subscribes and receives until ``received`` has enough, the deadline, or (``patience_s``)
+    that long after the first advertisement without every wanted channel advertised; the advertised channels."""
+    channels: dict[str, dict] = {}
     subscription_topic: dict[int, str] = {}
+    first_advertised = None
     with _connect(port, deadline) as ws:
         assert ws.subprotocol in SUBPROTOCOLS
         while time.monotonic() < deadline and not _enough(received):
+            waited = time.monotonic() - first_advertised if first_advertised is not None else 0.0
+            if patience_s is not None and waited > patience_s and not set(WANTED) <= channels.keys():
+                break
             try:
                 frame = ws.recv(timeout=1)
             except TimeoutError:
@@ -74,6 +92,7 @@ def _receive(port: int, deadline: float) -> tuple[dict[str, dict], dict[str, lis
             if isinstance(frame, str):
                 message = json.loads(frame)
                 if message["op"] == "advertise":
+                    first_advertised = first_advertised or time.monotonic()
                     subscriptions = []
                     for channel in message["channels"]:
                         channels[channel["topic"]] = channel
@@ -86,7 +105,7 @@ def _receive(port: int, deadline: float) -> tuple[dict[str, dict], dict[str, lis
             elif frame[0] == MESSAGE_DATA:
                 sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
                 received[subscription_topic[sub_id]].append((log_time, frame[13:]))
-    return channels, received
+    return channels
 
 
 def _enough(received: dict[str, list]) -> bool:
@@ -171,17 +190,18 @@ def test_a_bad_port_is_refused():
 
 
 class _Channel:
-    """A stand-in for the SDK's channel: records only what it logs while it has a sink (a subscriber the SDK has
-    taken in), as the SDK does."""
+    """A stand-in for the SDK's channel as its WebSocket server feeds it: the server is the context's sink from
+    the start (``has_sinks``), but a record reaches a client only once the server has taken its subscription in
+    (``taken_in``), which happens after the server has called ``on_subscribe``."""
 
     def __init__(self, topic: str, **_: object) -> None:
-        self.topic, self.sinks, self.logged = topic, False, []
+        self.topic, self.taken_in, self.logged = topic, False, []
 
     def has_sinks(self) -> bool:
-        return self.sinks
+        return True
 
     def log(self, data: bytes, log_time: int) -> None:
-        if self.sinks:
+        if self.taken_in:
             self.logged.append((data, log_time))
 
     def close(self) -> None:
@@ -191,21 +211,24 @@ class _Channel:
 def test_the_robot_reaches_a_client_that_subscribed_before_the_sdk_took_it_in_and_before_the_first_record(
     monkeypatch,
 ):
-    """The server reports a subscription before its channel has the sink: the robot's one record, logged in
-    between, still goes out (once) as soon as the sink is there."""
+    """The server reports a subscription before its channel has the subscriber: the robot's one record, logged
+    in between, goes out again with the next time broadcasts (every 20 ms of log time), a bounded number of
+    times."""
     monkeypatch.setattr(foxglove_live.foxglove, "Channel", _Channel)
     view = LiveView(LiveAddress("127.0.0.1", 0))
     try:
         view.channel(1, ROBOT_TOPIC, ("foxglove.SceneUpdate", "protobuf", b""), "protobuf")
         view.channel(2, SIGNAL_TOPIC, ("IMU_RATES", "jsonschema", b"{}"), "json")
         robot = view._channels[1]
-        view.subscribed(ROBOT_TOPIC, +1)  # the server's callback: the SDK has no sink yet
+        view.subscribed(ROBOT_TOPIC, +1)  # the server's callback: the SDK has no subscriber yet
+        view.subscribed(SIGNAL_TOPIC, +1)
         view.message(1, 10, b"robot")
         view.message(2, 20, b"{}")
         assert robot.logged == []
-        robot.sinks = True
-        view.message(2, 30, b"{}")
-        view.message(2, 40, b"{}")
-        assert robot.logged == [(b"robot", 10)]
+        robot.taken_in = True
+        for k in range(1, 20):
+            view.message(2, k * foxglove_live.TIME_EVERY_NS, b"{}")
+        assert robot.logged and set(robot.logged) == {(b"robot", 10)}
+        assert len(robot.logged) < foxglove_live.LATCHED_RESENDS
     finally:
         view.stop()
