@@ -168,6 +168,8 @@ class LiveView:
                 self._resend.pop(topic, None)
 
     def stop(self) -> None:
+        if self._resend:  # a client that subscribed at the very end still gets the robot
+            self._send_latched()
         for channel in self._channels.values():
             channel.close()
         self.server.stop()

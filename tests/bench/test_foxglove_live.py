@@ -33,7 +33,7 @@ SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 SIGNAL_TOPIC = "/can/can0/IMU_RATES"
 WANTED = (SIGNAL_TOPIC, TRANSFORMS_TOPIC, ROBOT_TOPIC, TRUTH_TOPIC)
 MESSAGE_DATA = 0x01  # the server's binary opcode: subscription id (u32), log time (u64), payload
-RUN_S = 1.5  # simulated seconds: several seconds of wall time to connect and receive in
+RUN_S = 3.0  # simulated seconds: several seconds of wall time to connect (twice, if need be) and receive in
 READVERTISE_S = 2.0  # wall seconds a client waits for every wanted channel's advertisement before reconnecting
 
 
@@ -144,7 +144,7 @@ def test_a_client_receives_a_signal_channel_and_the_3d_channels_while_the_bench_
     assert channels[TRANSFORMS_TOPIC]["encoding"] == "protobuf"
     assert channels[TRANSFORMS_TOPIC]["schemaName"] == "foxglove.FrameTransforms"
     for topic in WANTED:
-        assert received[topic], topic
+        assert received[topic], (topic, "advertised" if topic in channels else "never advertised")
     rates = orjson.loads(received[SIGNAL_TOPIC][0][1])
     assert {"rate_x", "rate_y", "rate_z"} <= rates.keys()
     log_time, data = received[TRANSFORMS_TOPIC][-1]

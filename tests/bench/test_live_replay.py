@@ -107,7 +107,8 @@ def test_a_log_replays_to_a_foxglove_client_at_its_rate_within_its_window(tmp_pa
     assert signal_times == [i * PERIOD_NS for i in range(RECORDS) if i * PERIOD_NS in window]
     transforms = [t for topic, t, _ in out["received"] if topic == TRANSFORMS_TOPIC]
     assert transforms == list(range(200_000_000, 500_000_001, 20_000_000))
-    (robot,) = [data for topic, _, data in out["received"] if topic == ROBOT_TOPIC]  # logged at 0, before the window
+    robots = {data for topic, _, data in out["received"] if topic == ROBOT_TOPIC}  # logged at 0, before the window
+    (robot,) = robots  # sent again to the new subscriber (foxglove_live.LATCHED_RESENDS), the same record
     assert len(SceneUpdate.FromString(robot).entities) == 20
     assert stats.passes == 1 and stats.span_s == 0.3
     assert 0.3 / 2.0 * 0.95 <= stats.wall_s < 3  # paced by the log's times over the rate
