@@ -197,9 +197,9 @@ def test_the_host_logs_its_footstep_plan_once_and_again_after_a_re_plan():
     assert moved is not None and moved != first and generator.plan_record_if_new() is None
 
 
-def test_records_come_at_50_hz_of_log_time_and_the_robot_once(model):
-    scene = RobotScene(model)
-    truth = orjson.dumps(
+def standing_truth(model: mujoco.MjModel) -> bytes:
+    """A ``/ground_truth`` record of the model standing in its initial pose on both feet."""
+    return orjson.dumps(
         {
             "qpos": mujoco.MjData(model).qpos.tolist(),
             "com": [0, 0, 0.9],
@@ -207,6 +207,11 @@ def test_records_come_at_50_hz_of_log_time_and_the_robot_once(model):
             "feet": {"l": {"in_contact": True}, "r": {"in_contact": True}},
         }
     )
+
+
+def test_records_come_at_50_hz_of_log_time_and_the_robot_once(model):
+    scene = RobotScene(model)
+    truth = standing_truth(model)
     topics = []
     for t in range(0, 100_000_000, 2_000_000):  # a ground truth every 2 ms for 100 ms
         topics += [(r.topic, r.log_time_ns) for r in scene.records("/ground_truth", t, truth)]

@@ -9,7 +9,6 @@ import struct
 import threading
 
 import mujoco
-import orjson
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -22,6 +21,7 @@ from bench.log.log_reader import BenchLogReader
 from bench.log.mcap_log import BenchLog, json_bytes, message_schema
 from bench.replay.live_replay import replay_live
 from bench.runner.run import MODEL_PATH
+from tests.bench.test_foxglove_scene import standing_truth
 from tests.log_builder import MATRIX
 
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]  # see tests/bench/test_foxglove_live.py
@@ -33,14 +33,7 @@ RECORDS = 300  # 0.6 s of IMU_RATES and ground-truth-driven 3D records
 def _write_log(path) -> None:
     model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     scene = RobotScene(model)
-    truth = orjson.dumps(
-        {
-            "qpos": mujoco.MjData(model).qpos.tolist(),
-            "com": [0, 0, 0.9],
-            "zmp": [0, 0],
-            "feet": {"l": {"in_contact": True}, "r": {"in_contact": True}},
-        }
-    )
+    truth = standing_truth(model)
     message = MATRIX.message("can0", "IMU_RATES")
     log = BenchLog(path)
     channel = log.channel(SIGNAL_TOPIC, "johnnie.IMU_RATES", message_schema(message))
