@@ -164,8 +164,9 @@ class ImpedanceWalkController:
     def _adjust_landing(self, t: float, state: RobotState) -> None:
         """Capture-point step adjustment (:mod:`capture_point`): while the swing may still be redirected, the
         landing of the current single support goes where the measured capture-point error says; moves under
-        1 cm are left out. The phases after the landing are re-planned one single support per cycle (about 0.7 ms
-        each on this machine; all of them in one cycle would take about 3 ms, more than the cycle's slot)."""
+        1 cm are left out. The phases after the landing are re-planned one single support per cycle (a median
+        0.3 ms on this project's 2-core machines; all of them in one cycle take about 1.5 ms, more than the cycle's
+        0.8 ms slot)."""
         error = self.capture_error.update(state.orientation, state.rate)
         self.reference.replan_step()  # at most one single support of a re-plan per cycle
         i = self.reference.single_support_at(t)

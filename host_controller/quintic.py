@@ -36,24 +36,27 @@ class Quintic:
         self.duration = float(duration)
         self.start = start
         self.end = end
-        p0, v0, a0 = (np.asarray(x, dtype=float) for x in (start.pos, start.vel, start.acc))
-        p1, v1, a1 = (np.asarray(x, dtype=float) for x in (end.pos, end.vel, end.acc))
-        p0, v0, a0, p1, v1, a1 = np.broadcast_arrays(p0, v0, a0, p1, v1, a1)
         T = self.duration
-        # Closed-form solution of the 3 end conditions for c3..c5 (standard minimum-jerk-type Hermite basis).
-        h = p1 - p0 - v0 * T - 0.5 * a0 * T**2
-        dv = v1 - v0 - a0 * T
-        da = a1 - a0
-        c3 = (10.0 * h - 4.0 * dv * T + 0.5 * da * T**2) / T**3
-        c4 = (-15.0 * h + 7.0 * dv * T - da * T**2) / T**4
-        c5 = (6.0 * h - 3.0 * dv * T + 0.5 * da * T**2) / T**5
-        self._c = c = np.stack([p0, v0, 0.5 * a0, c3, c4, c5])
-        # Horner's scheme per variable (see `evaluate`): a scalar in Python floats; an array with position,
-        # velocity and acceleration stacked into one (3, ...) array per step, the same operations per element.
+        values = (start.pos, start.vel, start.acc, end.pos, end.vel, end.acc)
+        if all(isinstance(x, (float, int)) for x in values):  # a scalar: Python floats, the same IEEE arithmetic
+            self._floats = _coefficients(*(float(x) for x in values), T)
+            self._shape: tuple[int, ...] = ()
+            return
+        p0, v0, a0, p1, v1, a1 = (np.asarray(x, dtype=float) for x in values)
+        self._c = c = np.empty((6, *np.broadcast_shapes(p0.shape, v0.shape, a0.shape, p1.shape, v1.shape, a1.shape)))
+        for k, coefficient in enumerate(_coefficients(p0, v0, a0, p1, v1, a1, T)):
+            c[k] = coefficient
+        self._shape = c.shape[1:]
         self._floats = tuple(float(x) for x in c) if c.ndim == 1 else None
-        self._factors = np.array([1.0, 5.0, 20.0]).reshape((3,) + (1,) * (c.ndim - 1))
-        self._rows = (np.stack([c[4], 4 * c[4], 12 * c[4]]), np.stack([c[3], 3 * c[3], 6 * c[3]]),
-                      np.stack([c[2], 2 * c[2], 2 * c[2]]), np.stack([c[1], c[1]]))  # fmt: skip
+        if self._floats is not None:
+            return
+        # Horner's scheme per variable (see `evaluate`): position, velocity and acceleration stacked into one
+        # (3, ...) array per step, the same operations per element as the scalar path.
+        column = (3,) + (1,) * (c.ndim - 1)
+        self._factors = np.array([1.0, 5.0, 20.0]).reshape(column)
+        self._rows = (c[4] * np.array([1.0, 4.0, 12.0]).reshape(column),
+                      c[3] * np.array([1.0, 3.0, 6.0]).reshape(column),
+                      c[2] * np.array([1.0, 2.0, 2.0]).reshape(column), c[1])  # fmt: skip
 
     @property
     def t1(self) -> float:
@@ -80,7 +83,19 @@ class Quintic:
         return self._c[0] + tau * s1[0], s1[1], s[2]
 
     def _held(self, state: BoundaryState, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        shape = self._c.shape[1:]
+        shape = self._shape
         vel = np.broadcast_to(np.asarray(state.vel, dtype=float), shape)
         pos = np.broadcast_to(np.asarray(state.pos, dtype=float), shape) + vel * dt
         return pos, vel.copy(), np.zeros(shape)
+
+
+def _coefficients(p0, v0, a0, p1, v1, a1, T: float) -> tuple:
+    """c0..c5 of the quintic from its boundary states (floats or arrays) over duration T: the closed-form
+    solution of the three end conditions for c3..c5 (standard minimum-jerk-type Hermite basis)."""
+    h = p1 - p0 - v0 * T - 0.5 * a0 * T**2
+    dv = v1 - v0 - a0 * T
+    da = a1 - a0
+    c3 = (10.0 * h - 4.0 * dv * T + 0.5 * da * T**2) / T**3
+    c4 = (-15.0 * h + 7.0 * dv * T - da * T**2) / T**4
+    c5 = (6.0 * h - 3.0 * dv * T + 0.5 * da * T**2) / T**5
+    return p0, v0, 0.5 * a0, c3, c4, c5

@@ -293,7 +293,10 @@ class ReferenceGenerator:
         so the double support after it runs at the periodic velocity; the last one takes over the state of
         the double support before it and ends at rest. The others end at the periodic state and start where
         the double support from `previous`, at the constant acceleration that joins the two velocities,
-        arrives: a fixed point, found by iteration (contracts by about a·T_d/2 per pass)."""
+        arrives: x(t0) = x_e + T_d·(v_e + ẋ(t0))/2 with (x_e, v_e) the previous single support's end state.
+        ẋ(t0) of eq. 7 through x(t0) and x(t0 + T_s) is affine in x(t0), ẋ(t0) = α − β·x(t0) with
+        β = a·coth(a·T_s), and the frontal and lateral axes do not mix, so each axis solves in closed form:
+        x(t0) = (x_e + T_d·(v_e + α)/2) / (1 + β·T_d/2)."""
         g = self.gait
         fs = self.plan.footsteps
         before, stance, after = fs[i], fs[i + 1], fs[i + 2]
@@ -330,15 +333,15 @@ class ReferenceGenerator:
         if last and not first:
             x0, y0, vx0, vy0 = local(p_end + td * v_end, v_end)
             return make(LipmSegment.to_rest(t0, ts, a, x0, vx0), LipmSegment.to_rest(t0, ts, a, y0, vy0))
-        for _ in range(50):
-            single = make(LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out),
-                          LipmSegment.through(t0, ts, a, y0, y1, d, d))  # fmt: skip
-            _, v_start, _, _ = single.cog(t0)
-            x_prev, y_prev = x0, y0
-            x0, y0, _, _ = local(p_end + 0.5 * td * (v_end + v_start), v_start)
-            if math.hypot(x0 - x_prev, y0 - y_prev) < 1e-12:
-                break
-        return single
+        x_e, y_e, _, _ = local(p_end + 0.5 * td * v_end, v_end)
+        ch, sh = math.cosh(a * ts), math.sinh(a * ts)
+        beta = a * ch / sh
+        alpha_x = (e_out + e_in) / ts + a * (x1 - e_out - e_in * ch) / sh  # ẋ(t0) = α − β·x0, ZMP −e_in → e_out
+        alpha_y = a * (y1 - d + d * ch) / sh  # ZMP fixed at d
+        x0 = (x_e + 0.5 * td * alpha_x) / (1.0 + 0.5 * td * beta)
+        y0 = (y_e + 0.5 * td * alpha_y) / (1.0 + 0.5 * td * beta)
+        return make(LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out),
+                    LipmSegment.through(t0, ts, a, y0, y1, d, d))  # fmt: skip
 
     def _build(self) -> None:
         self._pending: tuple[int, int, float] | None = None  # deferred re-plan: (moved single, next one, due at)

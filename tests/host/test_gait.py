@@ -151,3 +151,22 @@ def test_double_supports_between_steps_run_at_constant_acceleration(gait: GaitPa
         np.testing.assert_allclose(acc, np.broadcast_to(acc[0], acc.shape), atol=1e-6)
         if gait.turn_per_step == 0.0:
             np.testing.assert_allclose(acc, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("moved", [False, True], ids=["planned", "moved-landing"])
+def test_each_inner_single_support_starts_where_the_double_support_before_it_arrives(moved: bool) -> None:
+    """The condition `_single` solves for the COG at the start of single support i: the double support from
+    single support i − 1 runs at the constant acceleration that joins the two velocities, so it arrives at
+    p(t0) = p_end + T_d·(v_end + v(t0))/2; on a curve, also after a moved landing."""
+    gait = GaitParameters(n_steps=8, turn_per_step=math.pi / 16, speed=0.4, step_length=0.3)
+    gen = ReferenceGenerator(gait)
+    if moved:
+        t = gen.single_support_start(3) + 0.1
+        gen.move_landing(t, gen.plan.footsteps[5].position[:2] + np.array([-0.04, 0.06]))
+    td = gait.double_support_time
+    n_single = len(gen.plan) - 2
+    for i in range(1, n_single - 1):
+        end = gen.sample(gen.single_support_end(i - 1))
+        start = gen.sample(gen.single_support_start(i))
+        arrival = end.cog_position[:2] + 0.5 * td * (end.cog_velocity[:2] + start.cog_velocity[:2])
+        np.testing.assert_allclose(start.cog_position[:2], arrival, rtol=0, atol=1e-12, err_msg=f"single {i}")
