@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/push_recovery.py [--directions 0,45,...] [--phases ss_early,...] [--seeds 1,2,3]
         [--adjustment off|on|both] [--steps N] [--push-s S] [--max-impulse NS] [--resolution NS] [--jobs J]
-        [--plot FILE.png]
+        [--perturb SHARE] [--plot FILE.png]
 
 The walk of the ``walk`` scenario (0.55 m steps at 0.667 m/s, impedance control, sensor noise and gear friction
 on) for ``--steps`` steps on the in-process harness (every frame over the CAN timing models). In the third single
@@ -15,6 +15,8 @@ end (or after the push, if later). The impulse is bisected between 0 and ``--max
 the capture-point step adjustment, gait.step_adjustment); the cell's figure is the smallest over the seeds. It
 prints every trial, a table and, with ``--plot``, a polar plot of the envelope. The full grid is
 8 directions × 4 phases × 3 seeds; ``--directions``, ``--phases`` and ``--seeds`` take reduced ones.
+``--perturb 0.1``: the plant is not the host's model (masses, COMs, inertias, gear friction and sole stiffness
+each by its own factor within ±10 %, perturbation seed 1: the README's perturbed plant; bench.plant.perturbation).
 """
 
 from __future__ import annotations
@@ -40,9 +42,11 @@ def survives(
     seed: int = 1,
     phase: str = "ss_early",
     adjustment: bool = False,
+    perturb: float = 0.0,
 ) -> tuple[bool, str, float]:
     """One walk with one push of ``impulse`` [N·s] over ``push_s`` [s] in ``direction_deg`` (world, from +x);
     (survived, why not, wall s)."""
+    from bench.plant.perturbation import ModelPerturbation
     from bench.plant.plant import PlantConfig
     from bench.runner.in_process import InProcessBench
     from canbus.matrix import CommunicationMatrix
@@ -54,7 +58,8 @@ def survives(
     gait = GaitParameters(speed=0.667, step_length=0.55, n_steps=steps, step_adjustment=adjustment)
     controller = ImpedanceWalkController(gait)
     host = Host(CommunicationMatrix.load(), controller)
-    bench = InProcessBench(host, PlantConfig(seed=seed), knee=0.9815)
+    perturbation = ModelPerturbation(perturb, seed=1) if perturb else None
+    bench = InProcessBench(host, PlantConfig(seed=seed, perturbation=perturbation), knee=0.9815)
     plant = bench.plant
     started = time.perf_counter()
     while host.state not in (HostState.WALKING, HostState.SAFE_STOP):
@@ -87,12 +92,13 @@ def bisect(
     push_s: float,
     max_impulse: float,
     resolution: float,
+    perturb: float = 0.0,
 ) -> tuple[float, list]:
     """The largest impulse survived [N·s], to ``resolution``, and the trials (impulse, ok, why, wall s)."""
     low, high, trials = 0.0, max_impulse, []
 
     def trial(impulse: float) -> bool:
-        ok, why, wall = survives(direction_deg, impulse, steps, push_s, seed, phase, adjustment)
+        ok, why, wall = survives(direction_deg, impulse, steps, push_s, seed, phase, adjustment, perturb)
         trials.append((impulse, ok, why, wall))
         return ok
 
@@ -120,19 +126,30 @@ def main() -> None:
     ap.add_argument("--max-impulse", type=float, default=32.0, help="upper end of the bisection [N·s] (32)")
     ap.add_argument("--resolution", type=float, default=0.5, help="bisection resolution [N·s] (0.5)")
     ap.add_argument("--jobs", type=int, default=2, help="walks in parallel (2)")
+    ap.add_argument("--perturb", type=float, default=0.0, help="plant perturbation share, e.g. 0.1 (0: nominal)")
     ap.add_argument("--plot", help="write a polar plot of the envelope to this PNG")
     args = ap.parse_args()
     phases = [p for p in args.phases.split(",") if p]
+    if not 0.0 <= args.perturb < 1.0:
+        ap.error(f"--perturb: {args.perturb} outside [0, 1)")
     if unknown := set(phases) - set(PHASES):
         ap.error(f"--phases: unknown {sorted(unknown)} (known: {', '.join(PHASES)})")
     seeds = [int(s) for s in args.seeds.split(",") if s]
     modes = {"off": [False], "on": [True], "both": [False, True]}[args.adjustment]
     cells = list(itertools.product(modes, phases, args.directions, seeds))
-    print(f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, push {args.push_s:g} s on the torso")
+    plant = f"perturbed plant (±{args.perturb:.0%}, seed 1)" if args.perturb else "nominal plant"
+    print(
+        f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, push {args.push_s:g} s on the torso, {plant}"
+    )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
         futures = {
-            pool.submit(bisect, d, p, s, m, args.steps, args.push_s, args.max_impulse, args.resolution): (m, p, d, s)
+            pool.submit(bisect, d, p, s, m, args.steps, args.push_s, args.max_impulse, args.resolution, args.perturb): (
+                m,
+                p,
+                d,
+                s,
+            )
             for m, p, d, s in cells
         }
         for future in as_completed(futures):  # each cell's trials as soon as it is done
