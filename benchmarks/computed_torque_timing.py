@@ -65,7 +65,7 @@ def host_cycle() -> None:
     from host_controller.computed_torque_walk import ComputedTorqueWalkController
 
     gait = GaitParameters(speed=0.333, step_length=0.35, n_steps=2)
-    print_host_cycle("computed-torque", walk_compute_ms(ComputedTorqueWalkController(gait), gait))
+    print_host_cycle("computed-torque", *walk_compute_ms(lambda: ComputedTorqueWalkController(gait), gait))
 
 
 if __name__ == "__main__":

@@ -4,8 +4,12 @@ stop) sampled every 2 ms, warm-started, one IK call per cycle.
 Prints: time per call (median, 99th percentile, max) [µs], Newton iterations per call, largest task
 residual, joints clamped. Then the whole controller cycle as the host runs it in a walk (reference sample,
 inverse kinematics, inverse-dynamics feed-forward, the ankle impedance cascade, setpoint frames: the host's
-``compute_ns`` per cycle) over a 2-step impedance walk of the default gait on the in-process harness; its slot is
-the 0.8 ms of the 2 ms cycle after the 1.2 ms compute point; the same with the capture-point step adjustment on
+``compute_ns`` per cycle) over a 2-step impedance walk of the default gait, twice: in the walk on the in-process
+harness (the plant's and the boards' Python between two host cycles evicts the host's code and data from the
+core's caches), and alone (the same frames fed again to a fresh host in lockstep, nothing else in the process: the
+host process of the realtime configuration, which has a core of its own; its setpoints are checked equal to the
+walk's); its slot is the 0.8 ms of the 2 ms cycle after the 1.2 ms compute point; the same with the capture-point
+step adjustment on
 (gait.step_adjustment), and the adjustment's own parts: the capture-point estimate and the landing planner, run
 every cycle, and the reference's re-plan (``move_landing``), run only when the landing moves by more than 1 cm:
 at once, and deferred as the host runs it (one single support per cycle).
@@ -51,9 +55,11 @@ def main() -> None:
     from host_controller.impedance_walk import ImpedanceWalkController
 
     walk = GaitParameters(n_steps=2)
-    print_host_cycle("impedance", walk_compute_ms(ImpedanceWalkController(walk), walk))
+    print_host_cycle("impedance", *walk_compute_ms(lambda: ImpedanceWalkController(walk), walk))
     adjusted = GaitParameters(n_steps=2, step_adjustment=True)
-    print_host_cycle("impedance + step adjustment", walk_compute_ms(ImpedanceWalkController(adjusted), adjusted))
+    print_host_cycle(
+        "impedance + step adjustment", *walk_compute_ms(lambda: ImpedanceWalkController(adjusted), adjusted)
+    )
     print_adjustment_parts()
 
 
@@ -95,25 +101,50 @@ def print_adjustment_parts() -> None:
         print(f"{name}: median {np.median(us):.0f} us, p99 {np.percentile(us, 99):.0f} us, max {us.max():.0f} us")
 
 
-def walk_compute_ms(controller, gait: GaitParameters) -> np.ndarray:
-    """The host's controller computation per cycle [ms] (``compute_ns``) over the gait of `controller` (a walking
-    controller for `gait`) on the in-process harness; the cycles of the settle blend before it are left out."""
+def walk_compute_ms(make_controller, gait: GaitParameters) -> tuple[np.ndarray, np.ndarray]:
+    """The host's controller computation per cycle [ms] (``compute_ns``) over the gait of the controllers that
+    ``make_controller()`` makes (walking controllers for `gait`): in the walk on the in-process harness, and alone
+    (the frames the host received in that walk fed to a fresh host, tick by tick; it must send the same frames).
+    The cycles of the settle blend before the gait are left out."""
     from bench.runner.in_process import InProcessBench
     from canbus.matrix import CommunicationMatrix
     from host_controller.host import Host
 
-    host = Host(CommunicationMatrix.load(), controller)
+    matrix = CommunicationMatrix.load()
+    host = Host(matrix, make_controller())
+    inputs, outputs = [], []
+    tick = host.tick
+
+    def recorded(t_ns, deliveries):
+        inputs.append((t_ns, list(deliveries)))
+        outputs.append(sent := tick(t_ns, deliveries))
+        return sent
+
+    host.tick = recorded
     bench = InProcessBench(host, knee=float(InverseKinematics().stand(gait).q[3]))
-    bench.run(0.25 + controller.settle_s + controller.reference.end_time)
-    start = controller.gait_start_ns
+    bench.run(0.25 + host.controller.settle_s + host.controller.reference.end_time)
+    alone = Host(matrix, make_controller())
+    for (t_ns, deliveries), sent in zip(inputs, outputs, strict=True):
+        if _frames(alone.tick(t_ns, deliveries)) != _frames(sent):
+            raise SystemExit(f"the host alone sent other frames than in the walk at {t_ns / 1e9:.4f} s")
+    return _gait_compute_ms(host), _gait_compute_ms(alone)
+
+
+def _frames(frames) -> list[tuple]:
+    return [(f.bus, f.arbitration_id, f.data) for f in frames]
+
+
+def _gait_compute_ms(host) -> np.ndarray:
+    start = host.controller.gait_start_ns
     return np.array([r.compute_ns for r in host.reports if r.compute_ns and r.t_ns >= start]) * 1e-6
 
 
-def print_host_cycle(name: str, ms: np.ndarray) -> None:
-    print(
-        f"host cycle of the {name} walk ({ms.size} cycles): median {np.median(ms):.3f} ms, "
-        f"p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms"
-    )
+def print_host_cycle(name: str, in_walk: np.ndarray, alone: np.ndarray) -> None:
+    for where, ms in (("in the walk", in_walk), ("alone", alone)):
+        print(
+            f"host cycle of the {name} walk, {where} ({ms.size} cycles): median {np.median(ms):.3f} ms, "
+            f"p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms"
+        )
 
 
 if __name__ == "__main__":

@@ -104,11 +104,16 @@ class BusCodec:
 
     def encode(self, name: str, values: dict[str, Value], timestamp_ns: int = 0, sender: str = "") -> Frame:
         """The frame of message ``name``; values outside the DBC range are clamped and counted, missing ones are 0."""
+        encode, frame_id, extended = self.payload_encoder(name)
+        return Frame(self.bus.name, frame_id, encode(values), timestamp_ns, extended, sender=sender)
+
+    def payload_encoder(self, name: str) -> tuple[Callable[[dict[str, Value]], bytes], int, bool]:
+        """(``encode(values) -> payload``, frame id, extended id) of message ``name``: `encode`'s parts, for a node
+        that sends the same messages every cycle (the host's setpoints) and builds the frames itself."""
         try:
-            encode, frame_id, extended = self._encoders[name]
+            return self._encoders[name]
         except KeyError:
             raise CodecError(f"bus {self.bus.name} has no message {name!r} ({self.bus.path})") from None
-        return Frame(self.bus.name, frame_id, encode(values), timestamp_ns, extended, sender=sender)
 
     def decode(self, frame: Frame) -> Decoded | None:
         """The decoded message, or None (counted) for an unknown id, a wrong DLC or a value out of range.

@@ -159,9 +159,9 @@ class Host:
         self._joint_modes = [self.board_modes[j.board] for j in matrix.joints.values()]
         # Per joint, in the matrix's order: its index, its bus's codec, its SETPOINT message, when it is due, its mode.
         self._setpoint_table = [
-            (i, self.codecs[j.bus], j.setpoint, j.offset_ns, j.period_ns, int(self._joint_modes[i]))
+            (i, *self.codecs[j.bus].payload_encoder(j.setpoint), j.bus, j.offset_ns, j.period_ns, int(self._joint_modes[i]))
             for i, j in enumerate(matrix.joints.values())
-        ]
+        ]  # fmt: skip
         self._active_while_enabling = bool(getattr(controller, "active_while_enabling", False))
 
     # ---------------------------------------------------------------------------------------------------------
@@ -322,7 +322,7 @@ class Host:
             velocity = np.asarray(setpoints.velocity, dtype=float).tolist()
             torque = np.asarray(setpoints.torque, dtype=float).tolist()
         t_cycle = self.cycle * self.cycle_ns
-        for i, codec, message, offset_ns, period_ns, mode in self._setpoint_table:
+        for i, encode, frame_id, extended, bus, offset_ns, period_ns, mode in self._setpoint_table:
             if (t_cycle - offset_ns) % period_ns:
                 continue
             if setpoints is None:
@@ -330,7 +330,7 @@ class Host:
             else:
                 values = {"position": position[i], "velocity": velocity[i], "torque": torque[i], "mode": mode,
                           "counter": counter}  # fmt: skip
-            frames.append(codec.encode(message, values, sender="host"))
+            frames.append(Frame(bus, frame_id, encode(values), 0, extended, sender="host"))
         return frames
 
     def _event(self, t_ns: int, text: str) -> None:

@@ -43,20 +43,14 @@ class Quintic:
             self._shape: tuple[int, ...] = ()
             return
         p0, v0, a0, p1, v1, a1 = (np.asarray(x, dtype=float) for x in values)
-        self._c = c = np.empty((6, *np.broadcast_shapes(p0.shape, v0.shape, a0.shape, p1.shape, v1.shape, a1.shape)))
+        c = np.empty((6, *np.broadcast_shapes(p0.shape, v0.shape, a0.shape, p1.shape, v1.shape, a1.shape)))
         for k, coefficient in enumerate(_coefficients(p0, v0, a0, p1, v1, a1, T)):
             c[k] = coefficient
         self._shape = c.shape[1:]
-        self._floats = tuple(float(x) for x in c) if c.ndim == 1 else None
-        if self._floats is not None:
-            return
-        # Horner's scheme per variable (see `evaluate`): position, velocity and acceleration stacked into one
-        # (3, ...) array per step, the same operations per element as the scalar path.
-        column = (3,) + (1,) * (c.ndim - 1)
-        self._factors = np.array([1.0, 5.0, 20.0]).reshape(column)
-        self._rows = (c[4] * np.array([1.0, 4.0, 12.0]).reshape(column),
-                      c[3] * np.array([1.0, 3.0, 6.0]).reshape(column),
-                      c[2] * np.array([1.0, 2.0, 2.0]).reshape(column), c[1])  # fmt: skip
+        # Horner's scheme in Python floats (`_horner`): one scalar, or each element of a vector (as numpy would do
+        # it element by element: the same IEEE operations, without numpy's per-operation cost on a few elements).
+        self._floats = tuple(c.tolist()) if c.ndim == 1 else None
+        self._columns = [tuple(column) for column in c.reshape(6, -1).T.tolist()]
 
     @property
     def t1(self) -> float:
@@ -71,16 +65,11 @@ class Quintic:
         if tau > self.duration + eps:
             return self._held(self.end, tau - self.duration)
         if self._floats is not None:
-            c = self._floats
-            pos = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
-            vel = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
-            acc = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
-            return pos, vel, acc
-        # Rows p, ṗ, p̈: c4 + τ·c5, 4·c4 + (τ·5)·c5, 12·c4 + (τ·20)·c5; then c3, 3·c3, 6·c3 + τ·(…); and so on.
-        r4, r3, r2, r1 = self._rows
-        s = r2 + tau * (r3 + tau * (r4 + (tau * self._factors) * self._c[5]))
-        s1 = r1 + tau * s[:2]
-        return self._c[0] + tau * s1[0], s1[1], s[2]
+            return _horner(self._floats, tau)
+        pos, vel, acc = zip(*(_horner(column, tau) for column in self._columns), strict=True)
+        if len(self._shape) == 1:
+            return np.array(pos), np.array(vel), np.array(acc)
+        return tuple(np.array(x).reshape(self._shape) for x in (pos, vel, acc))
 
     def _held(self, state: BoundaryState, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         shape = self._shape
@@ -99,3 +88,12 @@ def _coefficients(p0, v0, a0, p1, v1, a1, T: float) -> tuple:
     c4 = (-15.0 * h + 7.0 * dv * T - da * T**2) / T**4
     c5 = (6.0 * h - 3.0 * dv * T + 0.5 * da * T**2) / T**5
     return p0, v0, 0.5 * a0, c3, c4, c5
+
+
+def _horner(c: tuple[float, ...], tau: float) -> tuple[float, float, float]:
+    """Position, velocity, acceleration of Σ c_k τ^k at τ (Horner's scheme)."""
+    c0, c1, c2, c3, c4, c5 = c
+    pos = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+    vel = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+    acc = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
+    return pos, vel, acc

@@ -33,3 +33,19 @@ def test_quintic_holds_end_state_outside_phase() -> None:
     assert pos == pytest.approx(1.5)
     assert vel == pytest.approx(0.5)
     assert acc == 0.0
+
+
+def test_a_vector_quintic_is_the_scalar_quintic_of_each_element_bit_for_bit() -> None:
+    """The reference evaluates its vector quintics (feet, arms, COG blends) element by element in Python floats:
+    the same numbers as a scalar quintic per element, also for a (2, 3) one and outside the phase."""
+    rng = np.random.default_rng(3)
+    for shape in ((2,), (4,), (2, 3)):
+        ends = [rng.normal(size=shape) for _ in range(6)]
+        vector = Quintic(0.3, 0.7, BoundaryState(*ends[:3]), BoundaryState(*ends[3:]))
+        for t in (0.1, 0.3, 0.55, 1.0, 1.2):
+            got = vector.evaluate(t)
+            for index in np.ndindex(shape):
+                start, end = (BoundaryState(*(float(e[index]) for e in ends[k : k + 3])) for k in (0, 3))
+                expected = Quintic(0.3, 0.7, start, end).evaluate(t)
+                assert [float(g[index]) for g in got] == [float(e) for e in expected], (shape, index, t)
+                assert all(np.shape(g) == shape for g in got)
