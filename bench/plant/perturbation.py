@@ -11,7 +11,11 @@ perturbation the plant scales, each by its own factor drawn uniformly from [1 âˆ
   III-C);
 * each sole's pad stiffness about x and y (the hinges of C_F, eq. 15).
 
-The same seed gives the same plant. The sensors, the bus and the host are untouched.
+The model's derived constants are then computed again for the new masses, as MuJoCo's compiler computes them
+(``mj_setConst``: each subtree's mass, which divides the subtree's centre of mass, and the constraint solver's
+inverse weights at qpos0); without it the plant's centre of mass came out scaled by the new total mass over the
+nominal one (3.5 % for seed 1). The same seed gives the same plant. The sensors, the bus and the host are
+untouched.
 """
 
 from __future__ import annotations
@@ -57,4 +61,5 @@ class ModelPerturbation:
         model.dof_damping[joint_dofs] *= factors(len(joint_dofs))
         for name in SOLE_JOINTS:
             model.jnt_stiffness[model.joint(name).id] *= factors(1)[0]
+        mujoco.mj_setConst(model, mujoco.MjData(model))
         return {"mass_nominal_kg": before, "mass_kg": float(model.body_mass.sum())}

@@ -52,3 +52,16 @@ def test_the_host_keeps_the_nominal_model():
 def test_a_share_outside_the_range_is_refused():
     with pytest.raises(ValueError, match="outside"):
         ModelPerturbation(1.5)
+
+
+def test_the_ground_truth_centre_of_mass_is_the_mass_weighted_mean_of_the_perturbed_bodies():
+    """MuJoCo divides a subtree's Σ m·x by the subtree mass it computed when the model was compiled: after the
+    masses change it must be computed again (mj_setConst), or the plant's COM, the walks' distance and speed
+    scale with the new total mass (3.5 % for seed 1)."""
+    plant = Plant(PlantConfig(perturbation=ModelPerturbation(0.1, seed=1)))
+    plant.reset_standing(0.98)
+    m, d = plant.model, plant.data
+    bodies = np.arange(1, m.nbody)
+    mass = m.body_mass[bodies]
+    expected = (mass[:, None] * d.xipos[bodies]).sum(axis=0) / mass.sum()
+    np.testing.assert_allclose(plant.ground_truth().com, expected, rtol=0, atol=1e-9)
