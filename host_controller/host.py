@@ -157,11 +157,12 @@ class Host:
         modes = getattr(controller, "board_modes", {})
         self.board_modes = {b.name: modes.get(b.kind, controller.mode) for b in matrix.boards.values()}
         self._joint_modes = [self.board_modes[j.board] for j in matrix.joints.values()]
-        # Per joint, in the matrix's order: its index, its bus's codec, its SETPOINT message, when it is due, its mode.
+        # Per joint, in the matrix's order: its index, its SETPOINT message's payload encoder, frame id and id format,
+        # its bus, when it is due, its mode.
         self._setpoint_table = [
-            (i, *self.codecs[j.bus].payload_encoder(j.setpoint), j.bus, j.offset_ns, j.period_ns, int(self._joint_modes[i]))
-            for i, j in enumerate(matrix.joints.values())
-        ]  # fmt: skip
+            (i, *self.codecs[j.bus].payload_encoder(j.setpoint), j.bus, j.offset_ns, j.period_ns, int(mode))
+            for (i, j), mode in zip(enumerate(matrix.joints.values()), self._joint_modes, strict=True)
+        ]
         self._active_while_enabling = bool(getattr(controller, "active_while_enabling", False))
 
     # ---------------------------------------------------------------------------------------------------------
