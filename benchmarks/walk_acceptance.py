@@ -189,6 +189,13 @@ def main() -> None:
     ap.add_argument("--ideal", action="store_true", help="sensor noise and gear friction off")
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
+    from bench.runner import scenario as scenarios
+
+    for name in args.scenarios:  # a scenario that does not load: its error, before any walk starts
+        try:
+            scenarios.load(name)
+        except scenarios.ScenarioError as exc:
+            ap.error(str(exc))
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(run, args.scenarios, [args.ideal] * len(args.scenarios)))
     print(
