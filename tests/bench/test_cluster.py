@@ -241,6 +241,17 @@ def test_progress_never_counts_more_tasks_running_than_the_pool_has_workers():
     assert max(e.running for e in events) == 1
 
 
+@pytest.fixture
+def at_a_terminal():
+    """Ctrl-C raises KeyboardInterrupt in this process, as at a terminal, also where the suite runs as a background
+    job: a shell without job control starts it with SIGINT ignored, Python keeps it ignored, and the batch (rightly)
+    leaves an ignored Ctrl-C alone; the test's SIGINT would then go nowhere and its 600 s tasks run out."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.usefixtures("at_a_terminal")
 def test_ctrl_c_keeps_what_finished_and_cancels_the_rest():
     tasks = [Task("quick", nap, 0.1), *(Task(f"slow{i}", nap, 600.0) for i in range(3))]
     events = []
@@ -269,6 +280,7 @@ def mark_and_nap(arg: tuple[str, float]) -> int:
     return os.getpid()
 
 
+@pytest.mark.usefixtures("at_a_terminal")
 def test_after_ctrl_c_the_replacement_worker_does_not_start_the_next_task(tmp_path):
     """One worker, two long tasks. Ctrl-C during the first: its worker stops it and exits, and the pool starts a
     replacement for the second task, already handed to the executor's queue (so it cannot be cancelled). That
