@@ -40,6 +40,7 @@ class Quintic:
         values = (start.pos, start.vel, start.acc, end.pos, end.vel, end.acc)
         if all(isinstance(x, (float, int)) for x in values):  # a scalar: Python floats, the same IEEE arithmetic
             self._floats = _coefficients(*(float(x) for x in values), T)
+            self._columns: list[tuple[float, ...]] = []
             self._shape: tuple[int, ...] = ()
             return
         p0, v0, a0, p1, v1, a1 = (np.asarray(x, dtype=float) for x in values)

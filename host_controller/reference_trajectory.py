@@ -333,13 +333,13 @@ class ReferenceGenerator:
         if last and not first:
             x0, y0, vx0, vy0 = local(p_end + td * v_end, v_end)
             return make(LipmSegment.to_rest(t0, ts, a, x0, vx0), LipmSegment.to_rest(t0, ts, a, y0, vy0))
-        x_e, y_e, _, _ = local(p_end + 0.5 * td * v_end, v_end)
+        x_on, y_on, _, _ = local(p_end + 0.5 * td * v_end, v_end)  # x_e + T_d·v_e/2, in this support's frame
         ch, sh = math.cosh(a * ts), math.sinh(a * ts)
         beta = a * ch / sh
         alpha_x = (e_out + e_in) / ts + a * (x1 - e_out - e_in * ch) / sh  # ẋ(t0) = α − β·x0, ZMP −e_in → e_out
         alpha_y = a * (y1 - d + d * ch) / sh  # ZMP fixed at d
-        x0 = (x_e + 0.5 * td * alpha_x) / (1.0 + 0.5 * td * beta)
-        y0 = (y_e + 0.5 * td * alpha_y) / (1.0 + 0.5 * td * beta)
+        x0 = (x_on + 0.5 * td * alpha_x) / (1.0 + 0.5 * td * beta)
+        y0 = (y_on + 0.5 * td * alpha_y) / (1.0 + 0.5 * td * beta)
         return make(LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out),
                     LipmSegment.through(t0, ts, a, y0, y1, d, d))  # fmt: skip
 
