@@ -16,6 +16,7 @@ a channel nobody subscribed to costs a few comparisons. The server stops when th
 from __future__ import annotations
 
 import ipaddress
+import time
 from dataclasses import dataclass
 
 import foxglove
@@ -26,7 +27,9 @@ from bench.log.foxglove_channels import ROBOT_TOPIC
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 TIME_EVERY_NS = 20_000_000  # how often (log time) the server broadcasts the run's time
-LATCHED_RESENDS = 5  # a latched record goes again to a new subscriber with this many time broadcasts
+LATCHED_RESENDS = 5  # a latched record goes again to a new subscriber with at least this many time broadcasts
+LATCHED_RESEND_S = 1.0  # and with every time broadcast for this long (wall clock) after the subscription
+STOP_FLUSH_S = 0.2  # at stop, a latched record just sent gets this long (wall clock) to leave before the server stops
 
 
 @dataclass(frozen=True)
@@ -73,9 +76,11 @@ class LiveView:
 
     Topics in ``latched`` (the robot's geoms, which the log holds once) keep their last record, and it is sent
     again when a client subscribes to them, so a viewer that connects mid-run still sees the robot: with the next
-    ``LATCHED_RESENDS`` time broadcasts (every ``TIME_EVERY_NS`` of log time). Once is not enough: the SDK's
-    server reports a subscription before it has taken it in, and a record logged in between reaches nobody
-    (seen in CI); a scene update sent again only replaces the same entities."""
+    ``LATCHED_RESENDS`` time broadcasts (every ``TIME_EVERY_NS`` of log time) and with every one for
+    ``LATCHED_RESEND_S`` of wall time. Once is not enough: the SDK's server reports a subscription before it has
+    taken it in, and a record logged in between reaches nobody (seen in CI); five broadcasts were not always
+    enough either (CI again), and the SDK's delay is wall time, whatever the run's speed. A scene update sent
+    again only replaces the same entities."""
 
     def __init__(
         self, address: LiveAddress, name: str = "johnnie-bench", latched: frozenset[str] = frozenset({ROBOT_TOPIC})
@@ -87,7 +92,8 @@ class LiveView:
         self._by_topic: dict[str, int] = {}
         self._latched_ids: set[int] = set()
         self._last: dict[int, tuple[int, bytes]] = {}  # latched channels: their last record (log time, data)
-        self._resend: dict[str, int] = {}  # latched topics a client subscribed to -> resends left
+        self._resend: dict[str, tuple[int, float]] = {}  # latched topics subscribed to -> (resends left, until)
+        self._clock = time.monotonic  # wall clock [s]
         self._subscribers: dict[int, int] = {}  # log channel id -> clients subscribed (kept by the listener)
         self._subscriptions = 0  # their sum
         self._next_time_ns = -1
@@ -152,24 +158,26 @@ class LiveView:
         self._subscribers[channel_id] = max(0, self._subscribers.get(channel_id, 0) + change)
         self._subscriptions = sum(self._subscribers.values())
         if change > 0 and topic in self.latched:
-            self._resend[topic] = LATCHED_RESENDS
+            self._resend[topic] = (LATCHED_RESENDS, self._clock() + LATCHED_RESEND_S)
 
     def _send_latched(self) -> None:
         """The latched records due again (from this thread, before a newer record of theirs)."""
-        for topic, left in list(self._resend.items()):
+        now = self._clock()
+        for topic, (left, until) in list(self._resend.items()):
             channel_id = self._by_topic[topic]
             if channel_id not in self._last:  # subscribed before the first record: it goes out when logged
                 continue
             log_time_ns, data = self._last[channel_id]
             self._channels[channel_id].log(data, log_time=log_time_ns)
-            if left > 1:
-                self._resend[topic] = left - 1
+            if left > 1 or now < until:
+                self._resend[topic] = (left - 1, until)
             else:
                 self._resend.pop(topic, None)
 
     def stop(self) -> None:
         if self._resend:  # a client that subscribed at the very end still gets the robot
             self._send_latched()
+            time.sleep(STOP_FLUSH_S)
         for channel in self._channels.values():
             channel.close()
         self.server.stop()

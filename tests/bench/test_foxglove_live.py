@@ -212,10 +212,12 @@ def test_the_robot_reaches_a_client_that_subscribed_before_the_sdk_took_it_in_an
     monkeypatch,
 ):
     """The server reports a subscription before its channel has the subscriber: the robot's one record, logged
-    in between, goes out again with the next time broadcasts (every 20 ms of log time), a bounded number of
-    times."""
+    in between, goes out again with the next time broadcasts (every 20 ms of log time) for a second of wall
+    time, then no more."""
     monkeypatch.setattr(foxglove_live.foxglove, "Channel", _Channel)
     view = LiveView(LiveAddress("127.0.0.1", 0))
+    wall = [100.0]
+    view._clock = lambda: wall[0]
     try:
         view.channel(1, ROBOT_TOPIC, ("foxglove.SceneUpdate", "protobuf", b""), "protobuf")
         view.channel(2, SIGNAL_TOPIC, ("IMU_RATES", "jsonschema", b"{}"), "json")
@@ -226,9 +228,10 @@ def test_the_robot_reaches_a_client_that_subscribed_before_the_sdk_took_it_in_an
         view.message(2, 20, b"{}")
         assert robot.logged == []
         robot.taken_in = True
-        for k in range(1, 20):
+        for k in range(1, 40):
+            wall[0] += 0.05  # 50 ms of wall time a broadcast: the second is over after 20 of them
             view.message(2, k * foxglove_live.TIME_EVERY_NS, b"{}")
         assert robot.logged and set(robot.logged) == {(b"robot", 10)}
-        assert len(robot.logged) < foxglove_live.LATCHED_RESENDS
+        assert foxglove_live.LATCHED_RESENDS <= len(robot.logged) <= foxglove_live.LATCHED_RESEND_S / 0.05 + 1
     finally:
         view.stop()
