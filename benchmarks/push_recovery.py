@@ -143,15 +143,10 @@ def main() -> None:
     )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
-        futures = {
-            pool.submit(bisect, d, p, s, m, args.steps, args.push_s, args.max_impulse, args.resolution, args.perturb): (
-                m,
-                p,
-                d,
-                s,
-            )
-            for m, p, d, s in cells
-        }
+        futures = {}
+        for m, p, d, s in cells:
+            cell = (d, p, s, m, args.steps, args.push_s, args.max_impulse, args.resolution, args.perturb)
+            futures[pool.submit(bisect, *cell)] = (m, p, d, s)
         for future in as_completed(futures):  # each cell's trials as soon as it is done
             mode, phase, direction, seed = futures[future]
             largest, trials = future.result()

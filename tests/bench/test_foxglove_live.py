@@ -190,15 +190,12 @@ def test_a_bad_port_is_refused():
 
 
 class _Channel:
-    """A stand-in for the SDK's channel as its WebSocket server feeds it: the server is the context's sink from
-    the start (``has_sinks``), but a record reaches a client only once the server has taken its subscription in
-    (``taken_in``), which happens after the server has called ``on_subscribe``."""
+    """A stand-in for the SDK's channel as its WebSocket server feeds it: a record reaches a client only once the
+    server has taken its subscription in (``taken_in``), which happens after the server has called
+    ``on_subscribe``."""
 
     def __init__(self, topic: str, **_: object) -> None:
         self.topic, self.taken_in, self.logged = topic, False, []
-
-    def has_sinks(self) -> bool:
-        return True
 
     def log(self, data: bytes, log_time: int) -> None:
         if self.taken_in:
