@@ -34,7 +34,7 @@ SIGNAL_TOPIC = "/can/can0/IMU_RATES"
 WANTED = (SIGNAL_TOPIC, TRANSFORMS_TOPIC, ROBOT_TOPIC, TRUTH_TOPIC)
 MESSAGE_DATA = 0x01  # the server's binary opcode: subscription id (u32), log time (u64), payload
 RUN_S = 3.0  # simulated seconds: several seconds of wall time to connect (twice, if need be) and receive in
-READVERTISE_S = 2.0  # wall seconds a client waits for every wanted channel's advertisement before reconnecting
+RECONNECT_S = 2.0  # wall seconds a client waits for a record of every wanted channel before connecting again
 
 
 def _free_port() -> int:
@@ -61,19 +61,21 @@ def _connect(port: int, deadline: float):
 def _receive(port: int, deadline: float) -> tuple[dict[str, dict], dict[str, list[tuple[int, bytes]]]]:
     """Subscribe to WANTED as they are advertised; (advertised channels by topic, received records per topic).
 
-    A client that connects while the logger creates a channel can miss that channel's advertisement (seen with
-    foxglove-sdk 0.30.3 for /3d/robot, created at the logger's start): like a viewer's user, the client connects
-    again once if a wanted channel is not advertised within ``READVERTISE_S`` of the first advertisement."""
+    A client that connects while the logger creates its channels (all at the first records, at the logger's
+    start) can miss a channel's advertisement (seen with foxglove-sdk 0.30.3 for /3d/robot), or get the
+    advertisement and then nothing on its subscription (seen for /3d/truth, a 50 Hz channel): like a viewer's
+    user, the client connects again once if a wanted channel has not sent a record within ``RECONNECT_S`` of
+    the first advertisement."""
     received: dict[str, list[tuple[int, bytes]]] = {t: [] for t in WANTED}
-    channels = _session(port, deadline, received, READVERTISE_S)
-    if not set(WANTED) <= channels.keys():
+    channels = _session(port, deadline, received, RECONNECT_S)
+    if not all(received.values()):
         channels = _session(port, deadline, received, None)
     return channels, received
 
 
 def _session(port: int, deadline: float, received: dict, patience_s: float | None) -> dict[str, dict]:
     """One connection: subscribes and receives until ``received`` has enough, the deadline, or (``patience_s``)
-    that long after the first advertisement without every wanted channel advertised; the advertised channels."""
+    that long after the first advertisement without a record of every wanted channel; the advertised channels."""
     channels: dict[str, dict] = {}
     subscription_topic: dict[int, str] = {}
     first_advertised = None
@@ -81,7 +83,7 @@ def _session(port: int, deadline: float, received: dict, patience_s: float | Non
         assert ws.subprotocol in SUBPROTOCOLS
         while time.monotonic() < deadline and not _enough(received):
             waited = time.monotonic() - first_advertised if first_advertised is not None else 0.0
-            if patience_s is not None and waited > patience_s and not set(WANTED) <= channels.keys():
+            if patience_s is not None and waited > patience_s and not all(received.values()):
                 break
             try:
                 frame = ws.recv(timeout=1)
@@ -144,7 +146,8 @@ def test_a_client_receives_a_signal_channel_and_the_3d_channels_while_the_bench_
     assert channels[TRANSFORMS_TOPIC]["encoding"] == "protobuf"
     assert channels[TRANSFORMS_TOPIC]["schemaName"] == "foxglove.FrameTransforms"
     for topic in WANTED:
-        assert received[topic], (topic, "advertised" if topic in channels else "never advertised")
+        counts = {t: len(r) for t, r in received.items()}
+        assert received[topic], (topic, "advertised" if topic in channels else "never advertised", counts)
     rates = orjson.loads(received[SIGNAL_TOPIC][0][1])
     assert {"rate_x", "rate_y", "rate_z"} <= rates.keys()
     log_time, data = received[TRANSFORMS_TOPIC][-1]
