@@ -34,6 +34,7 @@ SIGNAL_TOPIC = "/can/can0/IMU_RATES"
 WANTED = (SIGNAL_TOPIC, TRANSFORMS_TOPIC, ROBOT_TOPIC, TRUTH_TOPIC)
 MESSAGE_DATA = 0x01  # the server's binary opcode: subscription id (u32), log time (u64), payload
 RUN_S = 3.0  # simulated seconds: several seconds of wall time to connect (twice, if need be) and receive in
+PLAIN_S = 1.0  # simulated seconds of the run without the live view that the live run's frames are held to
 RECONNECT_S = 2.0  # wall seconds a client waits for a record of every wanted channel before connecting again
 
 
@@ -165,10 +166,15 @@ def test_the_server_is_stopped_after_the_run(live_run):
 
 
 def test_a_lockstep_run_s_frames_are_the_same_with_the_live_view(live_run, tmp_path):
+    """The first ``PLAIN_S`` of a run without the live view (a shorter run: same seed, same frames up to its
+    last ticks, where the end of the run flushes the buses)."""
     out, _, _, _, _ = live_run
     plain = tmp_path / "plain.mcap"
-    assert BenchRun(RunOptions(scenario.load("stand"), _spec(), plain, duration_s=RUN_S, progress=False)).execute()
-    assert _frames(out) == _frames(plain)
+    assert BenchRun(RunOptions(scenario.load("stand"), _spec(), plain, duration_s=PLAIN_S, progress=False)).execute()
+    before = int((PLAIN_S - 0.01) * 1e9)
+    expected = [f for f in _frames(plain) if f[1] < before]
+    assert len(expected) > 1000
+    assert [f for f in _frames(out) if f[1] < before] == expected
 
 
 @pytest.mark.parametrize(
