@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/push_recovery.py [--directions 0,45,...] [--phases ss_early,...] [--seeds 1,2,3]
         [--adjustment off|on|both] [--steps N] [--push-s S] [--max-impulse NS] [--resolution NS] [--jobs J]
-        [--perturb SHARE] [--plot FILE.png]
+        [--perturb SHARE] [--foot-lift M] [--plot FILE.png]
 
 The walk of the ``walk`` scenario (0.55 m steps at 0.667 m/s, impedance control, sensor noise and gear friction
 on) for ``--steps`` steps on the in-process harness (every frame over the CAN timing models). In the third single
@@ -17,6 +17,7 @@ prints every trial, a table and, with ``--plot``, a polar plot of the envelope. 
 8 directions × 4 phases × 3 seeds; ``--directions``, ``--phases`` and ``--seeds`` take reduced ones.
 ``--perturb 0.1``: the plant is not the host's model (masses, COMs, inertias, gear friction and sole stiffness
 each by its own factor within ±10 %, perturbation seed 1: the README's perturbed plant; bench.plant.perturbation).
+``--foot-lift`` [m]: how high the swing foot is lifted (the walk's 0.03 m by default).
 """
 
 from __future__ import annotations
@@ -27,11 +28,15 @@ import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+from host_controller.gait_parameters import GaitParameters
+
 ENABLE_S = 0.25  # the host starts its controller about 0.22 s in
 AFTER_S = 1.5
 FELL_BELOW_M = 0.6
 PHASES = {"ss_early": 0.1, "ss_mid": 0.4, "ss_late": 0.7, "ds": None}
 PUSHED_SINGLE = 2  # the third single support
+DEFAULT_LIFT_M = GaitParameters.foot_lift  # the walk's swing-foot lift [m]
+MAX_LIFT_M = 0.08  # the inverse kinematics follows the walk without a clamped joint up to here
 
 
 def survives(
@@ -43,6 +48,7 @@ def survives(
     phase: str = "ss_early",
     adjustment: bool = False,
     perturb: float = 0.0,
+    foot_lift: float = DEFAULT_LIFT_M,
 ) -> tuple[bool, str, float]:
     """One walk with one push of ``impulse`` [N·s] over ``push_s`` [s] in ``direction_deg`` (world, from +x);
     (survived, why not, wall s)."""
@@ -51,11 +57,10 @@ def survives(
     from bench.runner.in_process import InProcessBench
     from canbus.matrix import CommunicationMatrix
     from canbus.protocol import HostState
-    from host_controller.gait_parameters import GaitParameters
     from host_controller.host import Host
     from host_controller.impedance_walk import ImpedanceWalkController
 
-    gait = GaitParameters(speed=0.667, step_length=0.55, n_steps=steps, step_adjustment=adjustment)
+    gait = GaitParameters(speed=0.667, step_length=0.55, n_steps=steps, step_adjustment=adjustment, foot_lift=foot_lift)
     controller = ImpedanceWalkController(gait)
     host = Host(CommunicationMatrix.load(), controller)
     perturbation = ModelPerturbation(perturb, seed=1) if perturb else None
@@ -93,12 +98,13 @@ def bisect(
     max_impulse: float,
     resolution: float,
     perturb: float = 0.0,
+    foot_lift: float = DEFAULT_LIFT_M,
 ) -> tuple[float, list]:
     """The largest impulse survived [N·s], to ``resolution``, and the trials (impulse, ok, why, wall s)."""
     low, high, trials = 0.0, max_impulse, []
 
     def trial(impulse: float) -> bool:
-        ok, why, wall = survives(direction_deg, impulse, steps, push_s, seed, phase, adjustment, perturb)
+        ok, why, wall = survives(direction_deg, impulse, steps, push_s, seed, phase, adjustment, perturb, foot_lift)
         trials.append((impulse, ok, why, wall))
         return ok
 
@@ -127,11 +133,15 @@ def main() -> None:
     ap.add_argument("--resolution", type=float, default=0.5, help="bisection resolution [N·s] (0.5)")
     ap.add_argument("--jobs", type=int, default=2, help="walks in parallel (2)")
     ap.add_argument("--perturb", type=float, default=0.0, help="plant perturbation share, e.g. 0.1 (0: nominal)")
+    ap.add_argument("--foot-lift", type=float, default=DEFAULT_LIFT_M,
+                    help=f"swing foot's lift [m] ({DEFAULT_LIFT_M:g}, the walk's)")  # fmt: skip
     ap.add_argument("--plot", help="write a polar plot of the envelope to this PNG")
     args = ap.parse_args()
     phases = [p for p in args.phases.split(",") if p]
     if not 0.0 <= args.perturb < 1.0:
         ap.error(f"--perturb: {args.perturb} outside [0, 1)")
+    if not 0.0 < args.foot_lift <= MAX_LIFT_M:
+        ap.error(f"--foot-lift: {args.foot_lift} m outside (0, {MAX_LIFT_M}]")
     if unknown := set(phases) - set(PHASES):
         ap.error(f"--phases: unknown {sorted(unknown)} (known: {', '.join(PHASES)})")
     seeds = [int(s) for s in args.seeds.split(",") if s]
@@ -139,13 +149,25 @@ def main() -> None:
     cells = list(itertools.product(modes, phases, args.directions, seeds))
     plant = f"perturbed plant (±{args.perturb:.0%}, seed 1)" if args.perturb else "nominal plant"
     print(
-        f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, push {args.push_s:g} s on the torso, {plant}"
+        f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, foot lift {args.foot_lift:g} m, "
+        f"push {args.push_s:g} s on the torso, {plant}"
     )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
         futures = {}
         for m, p, d, s in cells:
-            cell = (d, p, s, m, args.steps, args.push_s, args.max_impulse, args.resolution, args.perturb)
+            cell = (
+                d,
+                p,
+                s,
+                m,
+                args.steps,
+                args.push_s,
+                args.max_impulse,
+                args.resolution,
+                args.perturb,
+                args.foot_lift,
+            )
             futures[pool.submit(bisect, *cell)] = (m, p, d, s)
         for future in as_completed(futures):  # each cell's trials as soon as it is done
             mode, phase, direction, seed = futures[future]
