@@ -166,8 +166,8 @@ def test_the_server_is_stopped_after_the_run(live_run):
 
 
 def test_a_lockstep_run_s_frames_are_the_same_with_the_live_view(live_run, tmp_path):
-    """The first ``PLAIN_S`` of a run without the live view (a shorter run: same seed, same frames up to its
-    last ticks, where the end of the run flushes the buses)."""
+    """The live run's frames are those of a run without the live view, compared over the shorter run's
+    ``PLAIN_S`` (same seed) less its last 10 ms, where the end of a run flushes the buses."""
     out, _, _, _, _ = live_run
     plain = tmp_path / "plain.mcap"
     assert BenchRun(RunOptions(scenario.load("stand"), _spec(), plain, duration_s=PLAIN_S, progress=False)).execute()
