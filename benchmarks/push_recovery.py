@@ -27,6 +27,7 @@ import itertools
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 
 from host_controller.gait_parameters import GaitParameters
 
@@ -39,19 +40,24 @@ DEFAULT_LIFT_M = GaitParameters.foot_lift  # the walk's swing-foot lift [m]
 MAX_LIFT_M = 0.08  # the inverse kinematics follows the walk without a clamped joint up to here
 
 
-def survives(
-    direction_deg: float,
-    impulse: float,
-    steps: int,
-    push_s: float,
-    seed: int = 1,
-    phase: str = "ss_early",
-    adjustment: bool = False,
-    perturb: float = 0.0,
-    foot_lift: float = DEFAULT_LIFT_M,
-) -> tuple[bool, str, float]:
-    """One walk with one push of ``impulse`` [N·s] over ``push_s`` [s] in ``direction_deg`` (world, from +x);
-    (survived, why not, wall s)."""
+@dataclass(frozen=True)
+class PushedWalk:
+    """One cell of the envelope: the walk (``steps`` steps, swing-foot lift ``foot_lift`` [m], step adjustment
+    on or off, plant noise ``seed``, perturbation share ``perturb``) and where its push goes (``direction_deg``
+    from +x, gait ``phase``, ``push_s`` [s] long)."""
+
+    direction_deg: float
+    phase: str
+    seed: int
+    adjustment: bool
+    steps: int
+    push_s: float
+    perturb: float = 0.0
+    foot_lift: float = DEFAULT_LIFT_M
+
+
+def survives(walk: PushedWalk, impulse: float) -> tuple[bool, str, float]:
+    """The walk with one push of ``impulse`` [N·s]; (survived, why not, wall s)."""
     from bench.plant.perturbation import ModelPerturbation
     from bench.plant.plant import PlantConfig
     from bench.runner.in_process import InProcessBench
@@ -60,25 +66,27 @@ def survives(
     from host_controller.host import Host
     from host_controller.impedance_walk import ImpedanceWalkController
 
-    gait = GaitParameters(speed=0.667, step_length=0.55, n_steps=steps, step_adjustment=adjustment, foot_lift=foot_lift)
+    gait = GaitParameters(
+        speed=0.667, step_length=0.55, n_steps=walk.steps, step_adjustment=walk.adjustment, foot_lift=walk.foot_lift
+    )
     controller = ImpedanceWalkController(gait)
     host = Host(CommunicationMatrix.load(), controller)
-    perturbation = ModelPerturbation(perturb, seed=1) if perturb else None
-    bench = InProcessBench(host, PlantConfig(seed=seed, perturbation=perturbation), knee=0.9815)
+    perturbation = ModelPerturbation(walk.perturb, seed=1) if walk.perturb else None
+    bench = InProcessBench(host, PlantConfig(seed=walk.seed, perturbation=perturbation), knee=0.9815)
     plant = bench.plant
     started = time.perf_counter()
     while host.state not in (HostState.WALKING, HostState.SAFE_STOP):
         bench.tick()
     gait_start = controller.gait_start_ns * 1e-9
     ss_start = controller.reference.single_support_start(PUSHED_SINGLE)
-    share = PHASES[phase]
+    share = PHASES[walk.phase]
     offset = gait.single_support_time if share is None else share * gait.single_support_time
     push_at = gait_start + ss_start + offset
-    force = impulse / push_s
-    angle = math.radians(direction_deg)
+    force = impulse / walk.push_s
+    angle = math.radians(walk.direction_deg)
     vector = (force * math.cos(angle), force * math.sin(angle), 0.0)
-    plant.push("torso", vector, round(push_s * 1e9), round(push_at * 1e9))
-    end = max(gait_start + controller.reference.end_time, push_at + push_s) + AFTER_S
+    plant.push("torso", vector, round(walk.push_s * 1e9), round(push_at * 1e9))
+    end = max(gait_start + controller.reference.end_time, push_at + walk.push_s) + AFTER_S
     while plant.t_ns * 1e-9 < end:
         bench.tick()
         if plant.tick % 25 == 0 and plant.ground_truth().base_position[2] < FELL_BELOW_M:
@@ -88,23 +96,12 @@ def survives(
     return True, "", time.perf_counter() - started
 
 
-def bisect(
-    direction_deg: float,
-    phase: str,
-    seed: int,
-    adjustment: bool,
-    steps: int,
-    push_s: float,
-    max_impulse: float,
-    resolution: float,
-    perturb: float = 0.0,
-    foot_lift: float = DEFAULT_LIFT_M,
-) -> tuple[float, list]:
+def bisect(walk: PushedWalk, max_impulse: float, resolution: float) -> tuple[float, list]:
     """The largest impulse survived [N·s], to ``resolution``, and the trials (impulse, ok, why, wall s)."""
     low, high, trials = 0.0, max_impulse, []
 
     def trial(impulse: float) -> bool:
-        ok, why, wall = survives(direction_deg, impulse, steps, push_s, seed, phase, adjustment, perturb, foot_lift)
+        ok, why, wall = survives(walk, impulse)
         trials.append((impulse, ok, why, wall))
         return ok
 
@@ -154,28 +151,16 @@ def main() -> None:
     )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
-        futures = {}
-        for m, p, d, s in cells:
-            cell = (
-                d,
-                p,
-                s,
-                m,
-                args.steps,
-                args.push_s,
-                args.max_impulse,
-                args.resolution,
-                args.perturb,
-                args.foot_lift,
-            )
-            futures[pool.submit(bisect, *cell)] = (m, p, d, s)
+        walks = [PushedWalk(d, p, s, m, args.steps, args.push_s, args.perturb, args.foot_lift) for m, p, d, s in cells]
+        futures = {pool.submit(bisect, walk, args.max_impulse, args.resolution): walk for walk in walks}
         for future in as_completed(futures):  # each cell's trials as soon as it is done
-            mode, phase, direction, seed = futures[future]
+            walk = futures[future]
             largest, trials = future.result()
             for impulse, ok, why, wall in trials:
-                print(f"  adj {'on ' if mode else 'off'} {phase:8} {direction:5.0f}° seed {seed} {impulse:6.2f} N·s: "
-                      f"{'survived' if ok else why} ({wall:.0f} s wall)", flush=True)  # fmt: skip
-            key = (mode, phase, direction)
+                print(f"  adj {'on ' if walk.adjustment else 'off'} {walk.phase:8} {walk.direction_deg:5.0f}° "
+                      f"seed {walk.seed} {impulse:6.2f} N·s: {'survived' if ok else why} ({wall:.0f} s wall)",
+                      flush=True)  # fmt: skip
+            key = (walk.adjustment, walk.phase, walk.direction_deg)
             envelope[key] = min(envelope.get(key, math.inf), largest)
     print("\nlargest impulse survived [N·s] (smallest over the seeds), by push direction [deg from +x, 90 = left]")
     print("| adjustment | phase | " + " | ".join(f"{d:g}°" for d in args.directions) + " |")
