@@ -9,7 +9,9 @@ part (single supports 2 … n − 1 of the reference timeline) against the comma
 of a landing over the previous one, along the walking direction at that step), lateral drift (largest |y| of the
 base; for curves the heading change instead), the largest ankle torque relative to its eq. 4 limit (|T_x|/(0.5·F_z·l_y),
 |T_y|/(0.5·F_z·l_x) in the sole frame while F_z > 40 N, from the plant's contact wrenches), and the host's compute
-time per cycle (median, max, from ``host.reports``). ``--ideal``: sensor noise and gear friction off.
+time per cycle (median, max, from ``host.reports``), and how many swing feet met the ground early and landed
+where they were (impedance_walk: ``early_touch_downs``; 0: none did). ``--ideal``: sensor noise and gear friction
+off.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class Result:
     turn: float
     ankle_ratio: tuple[float, float]
     compute_ms: tuple[float, float]
+    touch_downs: int
     wall_s: float
     sim_s: float
     passed: dict[str, bool]
@@ -169,6 +172,7 @@ def run(name: str, ideal: bool = False) -> Result:
         turn,
         (ratios[0], ratios[1]),
         compute,
+        controller.early_touch_downs,
         wall,
         float(t[-1]),
         passed,
@@ -201,7 +205,7 @@ def main() -> None:
     print(
         f"{'run':18} {'fell':5} {'z min':>6} {'dist m':>7} {'speed m/s':>10} {'cmd':>6} {'err %':>6} {'step m':>7} "
         f"{'drift m':>8} {'turn °':>7} {'Tx/lim':>7} {'Ty/lim':>7} {'host ms med/max':>16} "
-        f"{'sim s':>6} {'wall s':>7}  pass"
+        f"{'early':>5} {'sim s':>6} {'wall s':>7}  pass"
     )
     for r in results:
         err = 100 * (r.speed / r.command - 1) if r.speed == r.speed else float("nan")
@@ -210,7 +214,8 @@ def main() -> None:
             f"{r.name:18} {'yes' if r.fell else 'no':5} {r.base_min:6.3f} {r.distance:7.3f} {r.speed:10.3f} "
             f"{r.command:6.3f} {err:6.1f} "
             f"{r.step_length:7.3f} {r.drift:8.3f} {math.degrees(r.turn):7.1f} {r.ankle_ratio[0]:7.2f} "
-            f"{r.ankle_ratio[1]:7.2f} {r.compute_ms[0]:7.3f}/{r.compute_ms[1]:<8.3f} {r.sim_s:6.1f} {r.wall_s:7.1f}  "
+            f"{r.ankle_ratio[1]:7.2f} {r.compute_ms[0]:7.3f}/{r.compute_ms[1]:<8.3f} {r.touch_downs:5d} "
+            f"{r.sim_s:6.1f} {r.wall_s:7.1f}  "
             f"{verdict}"
         )
 

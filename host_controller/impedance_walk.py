@@ -7,7 +7,8 @@
 3. the joint PD loops with friction observers on the boards (K1, K2), which get position and velocity setpoints.
 
 With ``gait.step_adjustment`` the next landing is re-planned every host cycle from the capture point the host
-measures (:mod:`capture_point`), and the references after it from the new footsteps (eq. 6–7).
+measures (:mod:`capture_point`), and the references after it from the new footsteps (eq. 6–7); a swing foot that
+meets the ground well before its planned touch-down lands where it is (`_take_early_touch_down`).
 
 For fast gaits: ``gait.multibody_zmp`` corrects the COG reference of eq. 6–7 for the legs' own dynamics, which the
 lumped-mass model leaves out (:mod:`multibody_zmp`); ``gait.hold_swing`` keeps the swing foot on its path where the
@@ -44,6 +45,14 @@ CONTACT_STIFFNESS = {"roll": 34_560.0, "pitch": 138_240.0}
 # near the body's rocking on the contact (5 Hz lateral, 10 Hz sagittal), 12 Hz ζ 0.5 / 15 Hz ζ 0.3 — the
 # slowest torque pairs for which a restoring solution exists.
 DESIRED_POLES = {"roll": DesiredPoles(1.5, 0.7, 12.0, 0.5), "pitch": DesiredPoles(1.5, 0.7, 15.0, 0.3)}
+# An early touch-down (`_take_early_touch_down`): the swing foot's F/T sensor carries more than TOUCH_DOWN_FZ [N]
+# (a quarter of the robot's weight; the sensors' noise is 0.3 N) after the swing's apex, more than
+# TOUCH_DOWN_EARLY_S [s] before the planned touch-down (in the undisturbed `walk` 8 of the 21 swing feet carry
+# 100 N 11–67 ms early: the plan takes that as it is); its reference comes to rest where the foot is within
+# TOUCH_DOWN_SETTLE_S [s].
+TOUCH_DOWN_FZ = 100.0
+TOUCH_DOWN_EARLY_S = 0.1
+TOUCH_DOWN_SETTLE_S = 0.01
 _INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 _FEET = {"l": SupportPhase.LEFT, "r": SupportPhase.RIGHT}
 #: Per foot: its support phase and its two ankle loops (roll from the lateral, pitch from the sagittal), each as
@@ -104,6 +113,7 @@ class ImpedanceWalkController:
         self.capture_error = TiltCapturePointEstimate(gait.z_cog, cycle_s)
         self.last_adjustment: StepAdjustment | None = None
         self.adjustments = 0  # landings moved (re-plans of the reference)
+        self.early_touch_downs = 0  # swing feet that met the ground early and landed where they were
         self.cog_correction = MultibodyCogCorrection(self.reference, gait, cycle_s) if gait.multibody_zmp else None
 
     def start(self, t_ns: int, state: RobotState) -> None:
@@ -174,6 +184,8 @@ class ImpedanceWalkController:
             return
         t0 = self.reference.single_support_start(i)
         t1 = self.reference.single_support_end(i)
+        if self._take_early_touch_down(t, i, t0, t1, state):
+            return
         if t - t0 > self.stepper.limits.latest_share * (t1 - t0):
             return
         steps = self.reference.plan.footsteps
@@ -182,6 +194,26 @@ class ImpedanceWalkController:
         if float(np.hypot(*(adjustment.landing - steps[i + 2].position[:2]))) > 0.01:
             self.reference.move_landing(t, adjustment.landing, defer=True)
             self.adjustments += 1
+
+    def _take_early_touch_down(self, t: float, i: int, t0: float, t1: float, state: RobotState) -> bool:
+        """A swing foot that meets the ground early (the constants above) lands where it is: the support switches
+        now and the plan goes on from the foot's measured landing (`ReferenceGenerator.touch_down`). Without it the
+        reference carries the foot on over the ground to its planned landing: a push that leans the robot towards
+        the swing foot lowers it, and the foot, held by friction 0.2 s early and 0.28 m short, pushes the robot
+        back ("A backward push, followed" in the README). The landing is the swing sole's offset from the stance
+        sole by forward kinematics of the encoders, tilted by the orientation sensor."""
+        if t - t0 < 0.5 * (t1 - t0) or t1 - t <= TOUCH_DOWN_EARLY_S:
+            return False
+        stance = self.reference.plan.footsteps[i + 1]
+        side = 0 if stance.side == "left" else 1
+        if state.feet["rl"[side]].fz <= TOUCH_DOWN_FZ:
+            return False
+        roll, pitch = state.orientation.tolist()[:2]
+        offset = self.ik.sole_offset(state.q, (roll, pitch), stance.yaw, side)
+        moved = self.reference.touch_down(t, stance.position[:2] + offset[:2], TOUCH_DOWN_SETTLE_S, defer=True)
+        self.nominal_plan = self.nominal_plan.shifted(i + 3, moved)  # the later landings the adjustment starts from
+        self.early_touch_downs += 1
+        return True
 
     def _keep_clearance(self, ref: ReferenceState) -> ReferenceState:
         """The swing foot raised by what the measured lean lowers it (``swing_drop``; never lowered): a push

@@ -166,6 +166,7 @@ class InverseKinematics:
         self._torso_quat = d.xquat[r.torso_body]
         self._sole_xpos = tuple(d.site_xpos[s] for s in r.sole_sites)
         self._sole_xmat = tuple(d.site_xmat[s] for s in r.sole_sites)
+        self._measured: mujoco.MjData | None = None  # for `sole_offset`
         self._err_rows = tuple(e[o : o + 3] for o in range(0, N_TASK, 3))
         self._jac_rows = tuple(j[o : o + 3] for o in range(0, N_TASK, 3))
         self.reset(self.initial_guess())
@@ -248,6 +249,22 @@ class InverseKinematics:
         rows = slice(6 + 6 * swing, 12 + 6 * swing)
         cols = r.dof_adr[6 * swing : 6 * swing + 6]
         return _dls(self._jac[rows][:, cols], twist, self.config.damping)
+
+    def sole_offset(self, q: np.ndarray, tilt: tuple[float, float], yaw: float, stance: int) -> np.ndarray:
+        """Where the other sole's centre is from the ``stance`` sole's (0 left, 1 right) [m, world x, y, z] with the
+        joints at ``q`` (encoders, JOINT_NAMES order) and the pelvis at roll and pitch ``tilt`` [rad] (the
+        orientation sensor's; the torso turns on the pelvis about the vertical only) and heading ``yaw`` [rad].
+        Forward kinematics on MjData of its own: the inverse kinematics' warm start stays as it is."""
+        r = self.robot
+        if self._measured is None:
+            self._measured = mujoco.MjData(r.model)
+        d = self._measured
+        d.qpos[:] = r.model.qpos0
+        d.qpos[r.qpos_adr] = q
+        d.qpos[r.base_qpos_adr + 3 : r.base_qpos_adr + 7] = _euler_quat(np.array([tilt[0], tilt[1], yaw]))
+        mujoco.mj_kinematics(r.model, d)
+        sites = r.sole_sites
+        return d.site_xpos[sites[1 - stance]] - d.site_xpos[sites[stance]]
 
     def task_values(self, qpos: np.ndarray) -> TaskTarget:
         """Forward kinematics: the task variables of a full qpos (torso and sole yaw from the rotation

@@ -9,7 +9,7 @@ from rest and reaches the periodic state, the last one leaves it and comes to re
 start and stop need no transition blend that could push the ZMP out of the support polygon. The start and
 stop shifts are fifth-order polynomials that also match the LIPM acceleration (continuous ZMP). Everything
 else is a fifth-order polynomial per phase (`quintic`). Phases are rebuilt from the footstep plan, so the
-remaining plan can be changed online (`shift_remaining`).
+remaining plan can be changed online (`shift_remaining`, `move_landing`, `touch_down`).
 
 Phase sequence: a double-support start shift (COG from rest in the middle of the feet over to the first
 support foot), then single supports i = 0 … n_steps, each followed by a double support, the last one a
@@ -211,8 +211,43 @@ class ReferenceGenerator:
         if not defer:
             self.finish_replan()
 
+    def touch_down(self, t: float, xy: Sequence[float], settle: float, defer: bool = False) -> np.ndarray:
+        """The swing foot of the single support under way at t has met the ground at (x, y) [m, world], sooner than
+        planned (the host sees it on the foot's F/T sensor, :mod:`impedance_walk`). It lands there: from its state
+        at t it comes to rest on that spot within ``settle`` [s], height and yaw as planned, and every later
+        footstep moves by the same offset, so that the plan goes on from where the foot is and not from where it
+        was to be. The single support ends then and the double support after it is longer by the time saved: the
+        later phases keep their times, and the COG gets that time to move over to the new support. The phases
+        after it are re-planned from the new footsteps (eq. 6–7), ``defer`` as in `move_landing`. Returns the
+        offset [m, world x, y]."""
+        i = self.single_support_at(t)
+        if i is None:
+            raise ValueError(f"t = {t:.3f} s is in no single support")
+        s = self._singles[i]
+        end = t + settle
+        if not end < s.t0 + s.duration:
+            raise ValueError(f"touch-down at {end:.3f} s is not before the planned one at {s.t0 + s.duration:.3f} s")
+        steps = list(self.plan.footsteps)
+        landing = steps[i + 2].position
+        offset = np.array([float(xy[0]) - landing[0], float(xy[1]) - landing[1], 0.0])
+        steps[i + 2 :] = [replace(step, position=step.position + offset) for step in steps[i + 2 :]]
+        self.plan = FootstepPlan(steps)
+        self._touch_downs[i] = end
+        self._singles[i] = replace(s, duration=end - s.t0, swing=s.swing.landed(t, end, steps[i + 2]))
+        k = self._single_of_phase.index(i)
+        self._timeline()
+        for pattern in (self._pelvis, self._arms):  # reached sooner, then held over the longer phase after it
+            held = pattern[k].end
+            pattern[k] = _towards(pattern[k], t, end, held)
+            pattern[k + 1] = Quintic(self._starts[k + 1], self._durations[k + 1], held, held)
+        self._pending = (i, i + 1, end)
+        if not defer:
+            self.finish_replan()
+        return offset[:2]
+
     def replan_step(self) -> bool:
-        """Re-plan the next single support a deferred `move_landing` left; True while some are left."""
+        """Re-plan the next single support a deferred `move_landing` or `touch_down` left; True while some are
+        left."""
         if self._pending is None:
             return False
         i, j, due = self._pending
@@ -330,6 +365,7 @@ class ReferenceGenerator:
             frontal = LipmSegment.through(t0, ts, a, x0, x1, -e_in, e_out)
             return make(frontal, periodic_lateral)
         p_end, v_end, _, _ = previous.cog(previous.t0 + previous.duration)
+        td = self._durations[self._single_of_phase.index(i) - 1]  # the double support before: longer after a touch_down
         if last and not first:
             x0, y0, vx0, vy0 = local(p_end + td * v_end, v_end)
             return make(LipmSegment.to_rest(t0, ts, a, x0, vx0), LipmSegment.to_rest(t0, ts, a, y0, vy0))
@@ -344,34 +380,48 @@ class ReferenceGenerator:
                     LipmSegment.through(t0, ts, a, y0, y1, d, d))  # fmt: skip
 
     def _build(self) -> None:
+        """Every phase planned anew from the plan, at the gait's timing."""
         self._pending: tuple[int, int, float] | None = None  # deferred re-plan: (moved single, next one, due at)
+        # single support → when its swing foot met the ground [s], where that was sooner than planned (`touch_down`)
+        self._touch_downs: dict[int, float] = {}
+        self._timeline()
+        self._singles: list[_Single] = []
+        for i in range(len(self.plan) - 2):
+            self._singles.append(self._single(i, self._single_start(i), self._singles[-1] if i else None))
+        self._blends = {k: self._blend(k) for k, kind in enumerate(self._kinds) if kind != "single"}
+        self._build_joint_patterns()
+
+    def _timeline(self) -> None:
+        """The phases' starts, durations and kinds: the gait's, except that a single support whose swing foot met
+        the ground early (`touch_down`) ends then and the double support (or the stop shift) after it begins then."""
         g = self.gait
         n_single = len(self.plan) - 2
         ts, td, T = g.single_support_time, g.double_support_time, g.step_duration
         first_ss = self.t0 + g.start_time
-        self._singles: list[_Single] = []
-        for i in range(n_single):
-            self._singles.append(self._single(i, first_ss + i * T, self._singles[-1] if i else None))
+        early = self._touch_downs
         starts, durations, kinds, single_of_phase = [self.t0], [g.start_time], ["start"], [-1]
         for i in range(n_single):
+            t0 = first_ss + i * T
             if i > 0:
-                starts.append(first_ss + i * T - td)
-                durations.append(td)
+                start = early.get(i - 1, t0 - td)
+                starts.append(start)
+                durations.append(t0 - start if i - 1 in early else td)
                 kinds.append("double")
                 single_of_phase.append(-1)
-            starts.append(first_ss + i * T)
-            durations.append(ts)
+            starts.append(t0)
+            durations.append(early[i] - t0 if i in early else ts)
             kinds.append("single")
             single_of_phase.append(i)
-        starts.append(first_ss + (n_single - 1) * T + ts)
-        durations.append(g.stop_time)
+        stop = first_ss + (n_single - 1) * T + ts
+        starts.append(early.get(n_single - 1, stop))
+        durations.append(g.stop_time + stop - starts[-1] if n_single - 1 in early else g.stop_time)
         kinds.append("stop")
         single_of_phase.append(-1)
         self._starts, self._durations, self._kinds = starts, durations, kinds
         self._single_of_phase = single_of_phase
 
-        self._blends = {k: self._blend(k) for k, kind in enumerate(kinds) if kind != "single"}
-        self._build_joint_patterns()
+    def _single_start(self, i: int) -> float:
+        return self._starts[self._single_of_phase.index(i)]
 
     def _blend(self, k: int) -> Quintic:
         """The COG of double-support phase k (a shift or between single supports) as a quintic."""
@@ -452,8 +502,9 @@ class ReferenceGenerator:
 
 
 def _same_cog(a: _Single, b: _Single, tol: float = 2e-4) -> bool:
-    """Two plans of one single support whose COG (eq. 7 constants) agree within ``tol`` [m]."""
-    return all(
+    """Two plans of one single support on the same foot whose COG (eq. 7 constants, in that foot's frame) agree
+    within ``tol`` [m]."""
+    return np.array_equal(a.stance.position, b.stance.position) and all(
         abs(getattr(x, c) - getattr(y, c)) < tol
         for x, y in ((a.frontal, b.frontal), (a.lateral, b.lateral))
         for c in ("c1", "c2", "zmp0")
@@ -490,10 +541,16 @@ class _SwingFoot:
     def redirected(self, t: float, landing: Footstep) -> _SwingFoot:
         """The same swing from its horizontal state at t on to ``landing`` at the planned touch-down (height and
         yaw profile unchanged: the clearance of `between` stays)."""
-        p, v, acc = self.xy.evaluate(t)
-        t1 = self.xy.t1
-        xy = Quintic(t, max(t1 - t, 1e-6), BoundaryState(p, v, acc), BoundaryState(landing.position[:2].copy()))
+        xy = _towards(self.xy, t, self.xy.t1, BoundaryState(landing.position[:2].copy()))
         return replace(self, xy=xy, earlier=self)
+
+    def landed(self, t: float, t1: float, landing: Footstep) -> _SwingFoot:
+        """The same swing from its state at t to rest on ``landing`` at t1 [s] (`ReferenceGenerator.touch_down`):
+        x, y, yaw and height each one quintic."""
+        height = self.up if t < self.down.t0 else self.down
+        z = _towards(height, t, t1, BoundaryState(float(landing.position[2])))
+        xy = _towards(self.xy, t, t1, BoundaryState(landing.position[:2].copy()))
+        return _SwingFoot(xy, _towards(self.yaw, t, t1, BoundaryState(landing.yaw)), z, z, earlier=self)
 
     def evaluate(self, t: float) -> FootReference:
         if self.earlier is not None and t < self.xy.t0:
@@ -502,6 +559,12 @@ class _SwingFoot:
         pz, vz, az = (self.up if t < self.down.t0 else self.down).evaluate(t)
         y, yv, ya = self.yaw.evaluate(t)
         return FootReference(_with_z(p, pz), _with_z(v, vz), _with_z(acc, az), float(y), float(yv), float(ya))
+
+
+def _towards(q: Quintic, t: float, t1: float, end: BoundaryState) -> Quintic:
+    """A quintic from ``q``'s state at t to ``end``, reached at t1 [s] (at once where t1 is not after t)."""
+    p, v, a = q.evaluate(t)
+    return Quintic(t, max(t1 - t, 1e-6), BoundaryState(p, v, a), end)
 
 
 def _with_z(xy: np.ndarray, z: float) -> np.ndarray:

@@ -220,3 +220,56 @@ def test_a_deferred_re_plan_gives_the_same_reference_one_single_support_per_step
             assert r.cog_position.tobytes() == a.cog_position.tobytes()
             assert r.left_foot.position.tobytes() == a.left_foot.position.tobytes()
             assert r.right_foot.position.tobytes() == a.right_foot.position.tobytes()
+
+
+@pytest.mark.parametrize("defer", [False, True], ids=["at-once", "deferred"])
+def test_an_early_touch_down_lands_where_the_foot_is_and_every_later_phase_keeps_its_time(defer: bool):
+    """touch_down late in a swing: the swing foot comes to rest on the measured spot within the settle time; every
+    later footstep moves by the same offset; the single support ends then and the double support after it is
+    longer by the time saved, so every later phase and the end keep their times; the COG stays continuous, and
+    the next single support starts where that longer double support arrives (eq. 7 re-planned from it)."""
+    gait = GaitParameters(n_steps=6)
+    gen, nominal = ReferenceGenerator(gait), ReferenceGenerator(gait)
+    i = 2
+    t = gen.single_support_end(i) - 0.2
+    planned = gen.plan.footsteps[i + 2].position
+    spot = planned[:2] + np.array([-0.25, 0.03])  # 0.25 m short, 3 cm out
+    offset = gen.touch_down(t, spot, 0.01, defer=defer)
+    np.testing.assert_allclose(offset, [-0.25, 0.03], atol=1e-12)
+    assert gen.single_support_end(i) == pytest.approx(t + 0.01, abs=1e-12)
+    foot = (
+        gen.sample(t + 0.01).left_foot if gen.plan.footsteps[i + 2].side == "left" else gen.sample(t + 0.01).right_foot
+    )
+    np.testing.assert_allclose(foot.position, [*spot, planned[2]], atol=1e-12)
+    np.testing.assert_allclose(foot.velocity, 0.0, atol=1e-9)
+    for j, (moved, before) in enumerate(zip(gen.plan.footsteps, nominal.plan.footsteps, strict=True)):
+        np.testing.assert_allclose(
+            moved.position[:2] - before.position[:2], [-0.25, 0.03] if j >= i + 2 else 0.0, atol=1e-12
+        )
+    assert gen.end_time == nominal.end_time
+    for j in range(i + 1, len(gen.plan) - 2):
+        assert gen.single_support_start(j) == nominal.single_support_start(j)
+    k = gen.sample(t + 0.02)
+    assert k.support.name == "DOUBLE" and k.phase_duration == pytest.approx(gait.double_support_time + 0.19)
+    previous, worst = None, 0.0
+    for tt in np.arange(0.0, gen.end_time, 0.002):
+        r = gen.sample(tt)
+        if tt < t:  # up to the touch-down: the plan as it was
+            assert r.cog_position.tobytes() == nominal.sample(tt).cog_position.tobytes()
+        if previous is not None:
+            worst = max(worst, float(np.abs(r.cog_position - previous).max()))
+        previous = r.cog_position
+    assert worst < 0.003  # 2 ms at up to 1.5 m/s: no jump
+    end, start = gen.sample(t + 0.01), gen.sample(gen.single_support_start(i + 1))
+    arrival = end.cog_position[:2] + 0.5 * (gait.double_support_time + 0.19) * (
+        end.cog_velocity[:2] + start.cog_velocity[:2]
+    )
+    np.testing.assert_allclose(start.cog_position[:2], arrival, rtol=0, atol=1e-12)
+
+
+def test_a_touch_down_is_refused_outside_a_single_support_or_after_the_planned_one():
+    gen = ReferenceGenerator(GaitParameters(n_steps=4))
+    with pytest.raises(ValueError, match="no single support"):
+        gen.touch_down(gen.single_support_start(1) - 0.01, (0.0, 0.0), 0.01)
+    with pytest.raises(ValueError, match="not before the planned one"):
+        gen.touch_down(gen.single_support_end(1) - 0.005, (0.0, 0.0), 0.01)
