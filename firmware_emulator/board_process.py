@@ -63,8 +63,10 @@ class Wires(Protocol):
     def close(self) -> None: ...
 
 
-class Shutdown(Exception):
-    """SIGTERM or SIGINT: leave the loop and clean up."""
+class Shutdown(BaseException):
+    """SIGTERM or SIGINT: leave the loop and clean up. A BaseException, as KeyboardInterrupt is: the signal may land
+    inside any ``except Exception`` on the way (a transport's unpacking, a codec's), which must not turn it into an
+    error and the clean end into exit code 1."""
 
 
 @dataclass

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from bench.plant.harness import PlantWiring
 from bench.plant.lockstep_master import LockstepMaster
@@ -100,11 +101,34 @@ def test_a_board_started_alone_answers_a_scripted_host_in_realtime(udp_spec: str
         drain_until(lambda r: any(d.name == "ERROR_HIP_L" for d in r))  # may come in after the heartbeat
         assert [d.signals["code"] for d in received if d.name == "ERROR_HIP_L"] == [ErrorCode.WATCHDOG]
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(10) == 0
-        assert "periods" in proc.stderr.read()
+        code = proc.wait(10)
+        output = proc.stderr.read()
+        assert code == 0, output
+        assert "periods" in output
     finally:
         bus.shutdown()
         stop(proc)
+
+
+def test_a_sigterm_that_lands_while_a_frame_is_unpacked_still_ends_the_board_cleanly(udp_spec, monkeypatch):
+    """The realtime loop receives all the time, so SIGTERM often lands inside the transport. Its handler's
+    exception must reach ``main`` as a shutdown (exit 0), not as a transport error (exit 1, once seen in CI)."""
+    import canbus.host_local_udp as host_local_udp
+    from firmware_emulator.board_process import Shutdown, _raise_shutdown
+
+    def unpack_interrupted(*args, **kwargs):
+        _raise_shutdown(signal.SIGTERM, None)
+
+    sender = open_bus(udp_spec, MATRIX.buses[BUS].index, node="host")
+    board = open_bus(udp_spec, MATRIX.buses[BUS].index, node=BOARD)
+    try:
+        sender.send(CODEC.encode("SYNC", {"cycle": 1}).to_message())
+        monkeypatch.setattr(host_local_udp.msgpack, "unpackb", unpack_interrupted)
+        with pytest.raises(Shutdown):
+            receive(board, BUS, 5.0)
+    finally:
+        sender.shutdown()
+        board.shutdown()
 
 
 def _host(path: str, spec: str, ticks: int, seen: list, errors: list) -> None:
