@@ -47,7 +47,6 @@ class RobotState:
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
         self.tau = np.zeros(n)
-        self.status = np.zeros(n, dtype=np.int64)
         self.orientation = np.zeros(3)  # roll, pitch, yaw of the torso [rad]
         self.rate = np.zeros(3)  # torso body rates [rad/s]
         self.acceleration = np.zeros(3)
@@ -62,7 +61,6 @@ class RobotState:
             self.q[joint] = signals["position"]
             self.qd[joint] = signals["velocity"]
             self.tau[joint] = signals["torque"]
-            self.status[joint] = sum(int(v) << i for i, (k, v) in enumerate(signals.items()) if k.startswith("status_"))
         elif name.startswith("FT_FORCES_"):
             self.feet[name[-1].lower()].force[:] = (signals["fx"], signals["fy"], signals["fz"])
         elif name.startswith("FT_TORQUES_"):
