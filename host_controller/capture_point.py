@@ -103,13 +103,31 @@ class StepAdjustment:
     clamped: tuple[str, ...]
 
 
+LATERAL_SHARE = 0.5  # of the measured lateral error that a landing answers (CapturePointStepper)
+
+
 class CapturePointStepper:
     """Re-plans the next landing from the capture-point error (module docstring). Pure: the same inputs give the
-    same landing."""
+    same landing.
 
-    def __init__(self, gait: GaitParameters, limits: StepLimits | None = None, g: float = GRAVITY) -> None:
+    ``lateral_share`` [-]: the part of the measured error across the stance sole that the landing answers (the
+    ankles' capacity and the growth until the touch-down then apply to that part). Answering all of it overshoots
+    in the walk: each re-planned landing also moves the reference's own sway (eq. 6–7) towards it, the error
+    changes sign from one step to the next and grows until the robot falls (5.5 N·s to the left, early in a
+    single support: +4.5, −9, +13, −17, +26 cm, then a fall). Half of it damps that sway (README, push envelope)."""
+
+    def __init__(
+        self,
+        gait: GaitParameters,
+        limits: StepLimits | None = None,
+        g: float = GRAVITY,
+        lateral_share: float = LATERAL_SHARE,
+    ) -> None:
+        if not 0.0 <= lateral_share <= 1.0:
+            raise ValueError(f"CapturePointStepper: lateral_share {lateral_share} outside [0, 1]")
         self.omega = lipm_constant(gait.z_cog, g)
         self.limits = limits if limits is not None else StepLimits.for_gait(gait)
+        self.lateral_share = lateral_share
 
     def adjust(self, stance: Footstep, nominal: Footstep, error: np.ndarray, time_to_landing: float) -> StepAdjustment:
         """The landing for the swing foot whose nominal landing is ``nominal``, with the robot on ``stance`` and the
@@ -120,7 +138,8 @@ class CapturePointStepper:
         heading, lateral = stance.heading_axis(), stance.lateral_axis()
         side = 1.0 if nominal.side == "left" else -1.0  # the swing foot's side of the stance sole
         error = np.asarray(error, dtype=float)
-        wanted = np.array([float(heading @ error), side * float(lateral @ error)])  # (forward, outward)
+        outward = side * self.lateral_share * float(lateral @ error)  # the share this landing answers
+        wanted = np.array([float(heading @ error), outward])  # (forward, outward)
         for axis, capacity in enumerate(lim.ankle_capacity):
             beyond = abs(wanted[axis]) - capacity
             wanted[axis] = 0.0 if beyond <= 0.0 else math.copysign(capacity + beyond * growth, wanted[axis])

@@ -134,10 +134,11 @@ def test_push_is_survived_mid_walk():
 
 def test_push_walk_survives_a_lateral_push_at_2_4_kmh():
     """push_walk (2.4 km/h, step adjustment on): 5 N·s to the left early in a right single support rolls the robot
-    onto its swinging left foot. The host re-plans that landing from the capture point it measures and raises the
-    swing foot by the roll it measures: the sole lands within 4 cm of the planned landing (ground truth; with the
-    fixed plan it touches down early, 5.6 cm short), and the robot walks on for 2.7 s after the push, past the
-    point where the fixed plan falls (6.5 s; README "Push recovery")."""
+    onto its swinging left foot. The host raises the swing foot by the roll it measures, and the ankles hold the
+    capture-point error it measures (the share of it a landing answers is within their capacity), so that landing
+    stays where the plan has it: the sole lands within 4 cm of it (ground truth; with the fixed plan it touches
+    down early, 5.6 cm short), and the robot walks on for 2.7 s after the push, past the point where the fixed
+    plan falls (6.5 s; README "Push recovery")."""
     w = Walk("push_walk")
     push = w.scenario.pushes[0]
     w.run_until(push.start_s + push.duration_s)
@@ -145,7 +146,7 @@ def test_push_walk_survives_a_lateral_push_at_2_4_kmh():
     i = c.reference.single_support_at(push.start_s - c.gait_start_ns * 1e-9)
     assert i is not None and c.reference.plan.footsteps[i + 1].side == "right"
     w.run_until(w.landing_s(i) + 0.15)
-    assert c.adjustments > 0
     landing = c.reference.plan.footsteps[i + 2].position
+    assert landing.tobytes() == c.nominal_plan.footsteps[i + 2].position.tobytes()
     assert abs(w.samples[-1][5]["l"][0] - landing[0]) < 0.04, (w.samples[-1][5]["l"], landing)
     w.run_until(push.start_s + push.duration_s + 2.7)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from host_controller.capture_point import (
+    LATERAL_SHARE,
     CapturePointStepper,
     StepLimits,
     TiltCapturePointEstimate,
@@ -53,7 +54,7 @@ def straight(side: str, x: float, y: float) -> Footstep:
 def test_the_landing_moves_by_the_capture_point_error_the_pendulum_has_at_touch_down():
     """Two pendulums over the same stance ZMP, the measured one pushed (Δẋ = 0.1 m/s ahead, 0.05 m/s left): the
     landing moves by the difference of their capture points at the touch-down, from the closed form."""
-    stepper = CapturePointStepper(GAIT, NO_ANKLE)
+    stepper = CapturePointStepper(GAIT, NO_ANKLE, lateral_share=1.0)
     stance, nominal = straight("right", 0.0, -0.09), straight("left", 0.55, 0.09)
     zmp, t_left = stance.position[:2], 0.4
     x0, v_ref = np.array([-0.05, -0.03]), np.array([0.6, 0.1])
@@ -70,13 +71,40 @@ def test_the_landing_moves_by_the_capture_point_error_the_pendulum_has_at_touch_
 
 def test_an_error_within_the_ankles_capacity_moves_no_foot_and_one_beyond_grows_from_the_soles_edge():
     limits = StepLimits(min_forward=-1.0, max_forward=2.0, min_width=0.01, max_width=2.0, ankle_capacity=(0.05, 0.03))
-    stepper = CapturePointStepper(GAIT, limits)
+    stepper = CapturePointStepper(GAIT, limits, lateral_share=1.0)
     stance, nominal = straight("right", 0.0, -0.09), straight("left", 0.55, 0.09)
     held = stepper.adjust(stance, nominal, np.array([0.049, 0.029]), 0.5)
     np.testing.assert_allclose(held.offset, 0.0)
     beyond = stepper.adjust(stance, nominal, np.array([0.06, 0.04]), 0.5)
     growth = math.exp(OMEGA * 0.5)
     np.testing.assert_allclose(beyond.offset, [0.05 + 0.01 * growth, 0.03 + 0.01 * growth], atol=1e-12)
+
+
+@pytest.mark.parametrize("stance_side", ["left", "right"])
+def test_a_landing_answers_the_lateral_share_of_the_error_across_the_sole_and_all_of_it_along(stance_side):
+    """The default answers half the error across the stance sole (the ankles' capacity and the growth then apply
+    to that half) and all of it along the sole; a share of 1 answers the whole error, and one outside [0, 1] is
+    refused."""
+    s = 1.0 if stance_side == "left" else -1.0
+    stance = straight(stance_side, 0.0, s * 0.09)
+    nominal = straight("right" if stance_side == "left" else "left", 0.55, -s * 0.09)
+    reach = StepLimits(min_forward=-1.0, max_forward=2.0, min_width=0.01, max_width=2.0)  # the default capacity
+    error, t_left = np.array([0.2, -s * 0.2]), 0.3  # ahead and away from the stance side
+    growth = math.exp(OMEGA * t_left)
+    forward_c, lateral_c = reach.ankle_capacity
+    default = CapturePointStepper(GAIT, reach).adjust(stance, nominal, error, t_left)
+    assert default.clamped == ()
+    assert CapturePointStepper(GAIT).lateral_share == LATERAL_SHARE == 0.5
+    np.testing.assert_allclose(
+        default.offset,
+        [forward_c + (0.2 - forward_c) * growth, -s * (lateral_c + (LATERAL_SHARE * 0.2 - lateral_c) * growth)],
+        atol=1e-12,
+    )
+    whole = CapturePointStepper(GAIT, reach, lateral_share=1.0).adjust(stance, nominal, error, t_left)
+    assert whole.offset[0] == default.offset[0]
+    assert -s * whole.offset[1] == pytest.approx(lateral_c + (0.2 - lateral_c) * growth)
+    with pytest.raises(ValueError, match="lateral_share"):
+        CapturePointStepper(GAIT, lateral_share=1.5)
 
 
 def test_reach_limits_clamp_and_name_the_limit():
