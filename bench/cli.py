@@ -402,6 +402,8 @@ def _replay_onto_buses(args: argparse.Namespace, log) -> int:
     sent = ", ".join(f"{bus} {n}" for bus, n in stats.sent.items()) or "nothing"
     print(f"  sent {sum(stats.sent.values())} frames ({sent}) in {stats.wall_s:.2f} s, {stats.passes} pass(es)")
     print(f"  send-time error p50 {p50:.0f} µs, p99 {p99:.0f} µs, max {worst:.0f} µs ({stats.scheduling} scheduling)")
+    if stats.steal_share is not None:
+        print(f"  meanwhile the hypervisor took {stats.steal_share:.1%} of this machine's CPU (steal)")
     return EXIT_OK
 
 

@@ -33,19 +33,13 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.machine_cpu import CpuTimes  # noqa: E402
 from bench.runner import scenario as scenarios  # noqa: E402
 from bench.runner.run import BenchRun, RunOptions  # noqa: E402
 from bench.runner.scenario import SCENARIO_DIR  # noqa: E402
 
 TICK_S = 400e-6
 _CLK_TCK = os.sysconf("SC_CLK_TCK")
-
-
-def machine_busy_seconds() -> float:
-    """CPU seconds all cores of this machine spent busy since boot (``/proc/stat``: all but idle and iowait)."""
-    with open("/proc/stat") as f:
-        values = [int(v) for v in f.readline().split()[1:]]
-    return (sum(values) - values[3] - values[4]) / _CLK_TCK
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -96,13 +90,18 @@ class LoopClock:
     last: tuple[float, float] | None = None
     cpu_first: dict[str, float] = field(default_factory=dict)
     cpu_last: dict[str, float] = field(default_factory=dict)
-    busy: list[float] = field(default_factory=lambda: [0.0, 0.0])  # the machine's, at the first and last report
+    machine: list[CpuTimes | None] = field(default_factory=lambda: [None, None])  # at the first and last report
 
     def __call__(self, sim_s: float, wall_s: float) -> None:
-        cpu, busy = self._cpu(), machine_busy_seconds()
+        cpu, machine = self._cpu(), CpuTimes.now()
         if self.first is None:
-            self.first, self.cpu_first, self.busy[0] = (sim_s, wall_s), cpu, busy
-        self.last, self.cpu_last, self.busy[1] = (sim_s, wall_s), cpu, busy
+            self.first, self.cpu_first, self.machine[0] = (sim_s, wall_s), cpu, machine
+        self.last, self.cpu_last, self.machine[1] = (sim_s, wall_s), cpu, machine
+
+    def machine_loop(self) -> CpuTimes:
+        """The machine's CPU time between the first and the last report (zeros without /proc/stat)."""
+        first, last = self.machine
+        return last.since(first) if first is not None and last is not None else CpuTimes(0.0, 0.0, 0.0)
 
     def _cpu(self) -> dict[str, float]:
         children = self.run.group.children if self.run is not None else []
@@ -134,6 +133,7 @@ class SpeedResult:
     whole_cpu: dict[str, float]  # per child, whole run
     loop_cpu: dict[str, float]  # per child, between the first and last progress report
     others_s: float  # CPU of every other process of the machine during the loop
+    steal_s: float  # CPU time the hypervisor took from this machine during the loop (bench.machine_cpu)
     lockstep: dict | None  # the plant's LockstepStats per tick
 
     @property
@@ -157,6 +157,8 @@ class SpeedResult:
         _cpu_line("all children", sum(self.whole_cpu.values()), total, ticks, core_s)
         others = f"{self.others_s:7.2f} s {'':15s} {self.others_s / core_s:6.1%}"
         print(f"  {'other processes (machine)':28s} {'':7s}   | {others}")
+        steal = f"{self.steal_s:7.2f} s {'':15s} {self.steal_s / core_s:6.1%}"
+        print(f"  {'taken by the hypervisor':28s} {'':7s}   | {steal}   (steal: no process of this machine ran)")
         if self.lockstep:
             ls = self.lockstep
             print(
@@ -189,7 +191,7 @@ def bench_one(
             outcome = run.execute()
         total_wall = time.monotonic() - started
     sim, wall = clock.rtf()
-    loop = clock.loop_cpu()
+    loop, machine = clock.loop_cpu(), clock.machine_loop()
     return SpeedResult(
         name,
         options.duration,
@@ -200,7 +202,8 @@ def bench_one(
         total_wall,
         dict(sampler.cpu),
         loop,
-        clock.busy[1] - clock.busy[0] - sum(loop.values()),
+        machine.busy - sum(loop.values()),
+        machine.steal,
         (getattr(run, "plant_summary", None) or {}).get("lockstep"),
     )
 

@@ -4,7 +4,8 @@ Every logged frame is sent at its log time (the receive time, i.e. the end of it
 paced by the wall clock and divided by ``rate``, on logical bus i of a transport spec
 (:func:`canbus.transport.open_bus`). The process sleeps until a send time (no busy wait); frames that share a send
 time go out together, their python-can messages built before the timed loop. A frame leaves late by the
-scheduler's wake-up latency plus the send calls before it; :class:`ReplayStats` reports that send-time error.
+scheduler's wake-up latency plus the send calls before it, and on a virtual machine by the time its hypervisor
+takes the CPU away; :class:`ReplayStats` reports that send-time error and the machine's steal share meanwhile.
 Times of ``--start``/``--end`` are seconds from the log's first frame (a realtime log has epoch timestamps).
 With ``loop`` the selection repeats; the next pass starts one median frame gap after the last frame of a pass.
 """
@@ -22,6 +23,7 @@ import numpy as np
 
 from bench.log.log_reader import BenchLogReader
 from bench.log.logged_frames import LoggedFrames, logged_frames
+from bench.machine_cpu import CpuTimes, steal_share_since
 from canbus.bus_timing import Delivery
 from canbus.frame import Frame
 from canbus.transport import prepared_send
@@ -102,6 +104,7 @@ class ReplayStats:
     interrupted: bool = False
     wall_s: float = 0.0
     scheduling: str = "normal"  # "SCHED_FIFO" where the replay loop ran at real-time priority
+    steal_share: float | None = None  # of the machine's CPU the hypervisor took meanwhile (bench.machine_cpu)
 
     def error_percentiles(self) -> tuple[float, float, float]:
         """(p50, p99, max) of the send-time error [µs]; NaN without frames."""
@@ -152,6 +155,7 @@ def replay_to_buses(
     errors: list[int] = []
     with realtime_scheduling() as stats.scheduling:
         spin_ns = SPIN_NS if stats.scheduling == "SCHED_FIFO" else 0
+        cpu0 = CpuTimes.now()
         wall0 = time.perf_counter_ns()
         try:
             while chosen and (passes is None or stats.passes < passes):
@@ -167,6 +171,7 @@ def replay_to_buses(
         except KeyboardInterrupt:
             stats.interrupted = True
         stats.wall_s = (time.perf_counter_ns() - wall0) / 1e9
+        stats.steal_share = steal_share_since(cpu0)
     stats.errors_us = (np.asarray(errors, dtype=float) / 1e3).tolist()
     return stats
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from bench.analysis.run_summary import RunSummary, summarize
 from bench.log.log_reader import BenchLogReader
+from bench.machine_cpu import CpuTimes, steal_share_since
 from bench.plant.plant_faults import plant_faults_to_json
 from bench.runner.faults import FaultPlan
 from bench.runner.processes import Child, ProcessGroup
@@ -71,6 +72,7 @@ class RunOutcome:
     failures: list[str] = field(default_factory=list)
     died: list[str] = field(default_factory=list)
     interrupted: bool = False
+    steal_share: float | None = None  # of the machine's CPU the hypervisor took during the run (bench.machine_cpu)
 
     @property
     def passed(self) -> bool:
@@ -257,7 +259,7 @@ class BenchRun:
 
     # --- running -------------------------------------------------------------------------------------------------
     def execute(self) -> RunOutcome:
-        started = time.monotonic()
+        started, cpu = time.monotonic(), CpuTimes.now()
         in_main_thread = threading.current_thread() is threading.main_thread()  # signals go to the main thread
         signals = (signal.SIGINT, signal.SIGTERM) if in_main_thread else ()
         previous = {sig: signal.signal(sig, self._request_stop) for sig in signals}
@@ -272,7 +274,7 @@ class BenchRun:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         wall = time.monotonic() - started
-        outcome.interrupted = self._stop_requested
+        outcome.interrupted, outcome.steal_share = self._stop_requested, steal_share_since(cpu)
         if self.options.out.exists():
             outcome.summary = summarize(BenchLogReader(self.options.out), wall, self.matrix)
             if not outcome.died and not outcome.interrupted:

@@ -47,6 +47,8 @@ def print_outcome(outcome: RunOutcome, log: Path) -> None:
         table.add_row(f"{bus} frames, load", f"{s.frames_per_bus[bus]}, {s.bus_load.get(bus, 0):.1%}")
     table.add_row("host cycles, deadline misses", f"{s.host_cycles}, {s.deadline_misses}")
     table.add_row("unknown / invalid frames", f"{s.unknown_frames} / {s.invalid_frames}")
+    if outcome.steal_share is not None:
+        table.add_row("CPU taken by the hypervisor (steal)", f"{outcome.steal_share:.1%}")
     console.print(table)
     for failure in outcome.failures:
         console.print(f"[red]FAIL[/red] {failure}")

@@ -124,6 +124,8 @@ def test_a_whole_bench_runs_under_the_realtime_clock(tmp_path, udp_spec):
     ended_ns = time.time_ns()
     assert not outcome.died, outcome.died
     assert not run.group.running() and not run.workdir.exists()
+    if os.path.exists("/proc/stat"):  # the share of the machine's CPU its hypervisor took meanwhile
+        assert outcome.steal_share is not None and 0.0 <= outcome.steal_share < 1.0
     log = BenchLogReader(tmp_path / "run.mcap")
     assert log.metadata["bench"]["clock"] == "realtime"
     counts = log.message_counts()

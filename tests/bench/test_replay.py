@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from bench import machine_cpu
 from bench.cli import main
 from bench.log.log_reader import BenchLogReader
 from bench.log.mcap_log import BenchLog
+from bench.machine_cpu import CpuTimes
 from bench.replay import process_replay
 from bench.replay.bus_replay import ReplayError, ReplayOptions, logged_deliveries, parse_ids, replay_to_buses, select
 from bench.replay.process_replay import replay_into_host
@@ -119,9 +121,11 @@ def test_parse_ids():
             parse_ids(bad)
 
 
-def test_bus_replay_cli(tmp_path, virtual_spec, capsys):
+def test_bus_replay_cli(tmp_path, virtual_spec, capsys, monkeypatch):
     path = tmp_path / "small.mcap"
     write_small_log(path)
+    samples = iter([CpuTimes(10.0, 10.0, 0.0), CpuTimes(12.0, 17.0, 1.0)])  # before and after the timed loop
+    monkeypatch.setattr(machine_cpu.CpuTimes, "now", classmethod(lambda cls, path=None: next(samples)))
     receivers = Receivers(virtual_spec, {"can1": 1})
     try:
         assert main(["replay", str(path), "--bus", virtual_spec, "--buses", "can1", "--ids", "0x080"]) == 0
@@ -130,6 +134,7 @@ def test_bus_replay_cli(tmp_path, virtual_spec, capsys):
         receivers.close()
     out = capsys.readouterr().out
     assert "sent 20 frames (can1 20)" in out and "send-time error p50" in out
+    assert "meanwhile the hypervisor took 10.0% of this machine's CPU (steal)" in out
 
 
 def test_reference_log_replays_into_the_host_identically(capsys):
