@@ -203,9 +203,12 @@ def _wait_for_log(path, growth=150_000, timeout_s=120.0) -> None:
 
 
 def _start_cli_run(out, udp_spec, **popen) -> subprocess.Popen:
-    """``johnnie-bench run stand`` for 30 s simulated (far longer than the tests let it run)."""
+    """``johnnie-bench run stand`` for 30 s simulated (far longer than the tests let it run). Its temporary
+    directory (sockets, the children's stderr) is made beside ``out``: a bench killed with SIGKILL cannot remove
+    it, and pytest removes that directory in time."""
     argv = ["run", "stand", "--transport", udp_spec, "--duration", "30", "--out", str(out), "--quiet"]
-    return subprocess.Popen([sys.executable, "-m", "bench", *argv], **popen)
+    env = {**os.environ, "TMPDIR": str(out.parent)}
+    return subprocess.Popen([sys.executable, "-m", "bench", *argv], env=env, **popen)
 
 
 def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):

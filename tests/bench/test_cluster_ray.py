@@ -43,10 +43,15 @@ def _interruptible() -> None:
 
 class Campaign:
     """``johnnie-bench campaign`` (or ``what``, e.g. ``sweep``) as a child in a session of its own (a terminal's
-    Ctrl-C goes to its group); its stdout read line by line as it comes."""
+    Ctrl-C goes to its group); its stdout read line by line as it comes.
+
+    Its temporary files, and its Ray workers' (who inherit the environment), go to a directory of the test's own
+    (``TMPDIR``), removed by :meth:`stop`: a worker the test kills, or Ray cancels, cannot remove its scratch
+    directory. Ray keeps its usual ``/tmp/ray`` (``RAY_TMPDIR``; its socket paths must fit in 107 bytes)."""
 
     def __init__(self, path: Path, out: Path, *options: str, what: str = "campaign") -> None:
         command = [sys.executable, "-m", "bench", what, str(path), "--out", str(out), *options]
+        self.scratch = tempfile.mkdtemp(prefix="johnnie-test-")
         self.popen = subprocess.Popen(
             command,
             stdout=subprocess.PIPE,
@@ -54,6 +59,7 @@ class Campaign:
             text=True,
             start_new_session=True,
             preexec_fn=_interruptible,
+            env={**os.environ, "TMPDIR": self.scratch, "RAY_TMPDIR": os.environ.get("RAY_TMPDIR", "/tmp")},
         )
         self.lines: list[str] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
@@ -84,10 +90,12 @@ class Campaign:
         return "" if self.popen.poll() is None or self.popen.stderr is None else self.popen.stderr.read()
 
     def stop(self) -> None:
-        """Whatever happens in the test: nothing of the campaign is left (its own session, by its group id)."""
+        """Whatever happens in the test: nothing of the campaign is left (its own session, by its group id; its
+        temporary files)."""
         if self.popen.poll() is None:
             os.killpg(self.popen.pid, signal.SIGKILL)
             self.popen.wait(30)
+        shutil.rmtree(self.scratch, ignore_errors=True)
 
 
 def _rows(out: Path) -> dict[str, dict]:
