@@ -21,7 +21,8 @@ MAY_IMPORT = {  # package: the project's packages it may import besides itself
 }
 
 
-BASE = {"bench.toml_config", "bench.versions", "bench.progress"}  # bench's own base: imports nothing of bench
+# bench's own base: imports nothing of bench
+BASE = {"bench.toml_config", "bench.versions", "bench.progress", "bench.machine_cpu"}
 ROOMS = ("plant", "log", "analysis", "runner", "replay", "experiments")
 ROOM_MAY_IMPORT = {  # a room of bench: the rooms it may import besides itself and the base
     "plant": set(),

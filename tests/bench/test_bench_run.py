@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import jsonschema
 import pytest
@@ -202,18 +205,27 @@ def _wait_for_log(path, growth=150_000, timeout_s=120.0) -> None:
         time.sleep(0.2)
 
 
-def _start_cli_run(out, udp_spec, **popen) -> subprocess.Popen:
-    """``johnnie-bench run stand`` for 30 s simulated (far longer than the tests let it run). Its temporary
-    directory (sockets, the children's stderr) is made beside ``out``: a bench killed with SIGKILL cannot remove
-    it, and pytest removes that directory in time."""
+@pytest.fixture
+def short_tmp():
+    """A directory of the test's own with a short path, removed after it: a bench killed with SIGKILL cannot
+    remove its temporary directory, and its Unix sockets' paths must fit in 107 bytes (pytest's ``tmp_path``
+    under xdist is too long for them)."""
+    path = Path(tempfile.mkdtemp(prefix="jb-test-"))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+def _start_cli_run(out, udp_spec, tmpdir, **popen) -> subprocess.Popen:
+    """``johnnie-bench run stand`` for 30 s simulated (far longer than the tests let it run), its temporary
+    directory (sockets, the children's stderr) made in ``tmpdir``."""
     argv = ["run", "stand", "--transport", udp_spec, "--duration", "30", "--out", str(out), "--quiet"]
-    env = {**os.environ, "TMPDIR": str(out.parent)}
+    env = {**os.environ, "TMPDIR": str(tmpdir)}
     return subprocess.Popen([sys.executable, "-m", "bench", *argv], env=env, **popen)
 
 
-def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):
+def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec, short_tmp):
     out = tmp_path / "term.mcap"
-    bench = _start_cli_run(out, udp_spec, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bench = _start_cli_run(out, udp_spec, short_tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_log(out)
         bench.send_signal(signal.SIGTERM)
@@ -227,9 +239,9 @@ def test_sigterm_stops_every_child_and_finishes_the_log(tmp_path, udp_spec):
     assert BenchLogReader(out).message_counts()["/ground_truth"] > 0
 
 
-def test_a_bench_killed_with_sigkill_leaves_a_log_that_recover_salvages(tmp_path, udp_spec):
+def test_a_bench_killed_with_sigkill_leaves_a_log_that_recover_salvages(tmp_path, udp_spec, short_tmp):
     out = tmp_path / "killed.mcap"
-    bench = _start_cli_run(out, udp_spec, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    bench = _start_cli_run(out, udp_spec, short_tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         _wait_for_log(out)
         bench.kill()  # the children die with it (PR_SET_PDEATHSIG); the logger cannot finish the file
