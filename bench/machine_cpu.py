@@ -57,8 +57,7 @@ class CpuTimes:
 def steal_share_since(earlier: CpuTimes | None) -> float | None:
     """The machine's steal share from ``earlier`` to now; None where not measured (no ``/proc/stat``, or not one
     clock tick of the kernel's in between)."""
-    later = None if earlier is None else CpuTimes.now()
-    if earlier is None or later is None:
+    if earlier is None or (later := CpuTimes.now()) is None:
         return None
     share = later.since(earlier).steal_share
     return None if math.isnan(share) else share
