@@ -35,7 +35,8 @@ class GaitParameters:
     arm_swing [rad] shoulder-pitch amplitude opposite to the legs, pelvis_yaw_amplitude [rad],
     step_adjustment: re-plan the next landing from the measured capture point each host cycle
     (:mod:`capture_point`, impedance control only) and land a swing foot that meets the ground early where it is
-    (``ImpedanceWalkController._take_early_touch_down``), multibody_zmp: the COG reference of eq. 6–7 corrected for
+    (``ImpedanceWalkController._take_early_touch_down``) and, in the double support, carry the load on the
+    feet as the reference ZMP shares it (:mod:`load_share`), multibody_zmp: the COG reference of eq. 6–7 corrected for
     the legs' dynamics on the host's model (:mod:`multibody_zmp`; impedance control, fixed footstep plan),
     hold_swing: the swing leg turned against the stance leg's measured deviation from the inverse kinematics
     (``ImpedanceWalkController._hold_swing``; impedance control).

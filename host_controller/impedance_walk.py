@@ -8,7 +8,8 @@
 
 With ``gait.step_adjustment`` the next landing is re-planned every host cycle from the capture point the host
 measures (:mod:`capture_point`), and the references after it from the new footsteps (eq. 6–7); a swing foot that
-meets the ground well before its planned touch-down lands where it is (`_take_early_touch_down`).
+meets the ground well before its planned touch-down lands where it is (`_take_early_touch_down`), and in the
+double support the feet carry the load as the reference ZMP shares it (:mod:`load_share`).
 
 For fast gaits: ``gait.multibody_zmp`` corrects the COG reference of eq. 6–7 for the legs' own dynamics, which the
 lumped-mass model leaves out (:mod:`multibody_zmp`); ``gait.hold_swing`` keeps the swing foot on its path where the
@@ -32,6 +33,7 @@ from host_controller.host import JointSetpoints
 from host_controller.impedance_gains import CascadeGains, DesiredPoles, PendulumModel, design_cascade_gains
 from host_controller.inverse_dynamics import InverseDynamics
 from host_controller.inverse_kinematics import IkSolution, InverseKinematics
+from host_controller.load_share import FootForceDifference
 from host_controller.multibody_zmp import MultibodyCogCorrection
 from host_controller.quintic import BoundaryState, Quintic
 from host_controller.reference_trajectory import ReferenceGenerator, ReferenceState, SupportPhase
@@ -110,6 +112,7 @@ class ImpedanceWalkController:
         self.adaptation = {key: 0.0 for key in self.ankles}
         self.nominal_plan = self.reference.plan
         self.stepper = CapturePointStepper(gait) if gait.step_adjustment else None
+        self.load_share = FootForceDifference(cycle_s)  # with the step adjustment (:mod:`load_share`)
         self.capture_error = TiltCapturePointEstimate(gait.z_cog, cycle_s)
         self.last_adjustment: StepAdjustment | None = None
         self.adjustments = 0  # landings moved (re-plans of the reference)
@@ -161,6 +164,7 @@ class ImpedanceWalkController:
             ref = self.cog_correction.apply(ref)
         if self.stepper is not None:
             ref = self._keep_clearance(ref)
+            ref = self.load_share.apply(ref, state.feet["l"].fz, state.feet["r"].fz)
         self.last_reference = ref
         solution = self.ik.solve_reference(ref, dt=self.cycle_s)
         q, qd = solution.q.copy(), solution.qd.copy()
