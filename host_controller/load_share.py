@@ -29,9 +29,8 @@ import numpy as np
 
 from host_controller.reference_trajectory import FootReference, ReferenceState, SupportPhase
 
-# K [m/(N·s)] and T [s]: with the legs' vertical stiffness under the joint loops, the force difference follows its
-# reference within a few tens of ms; T lets d return to 0 where the forces cannot follow (a foot off the ground).
-# The values are the ones measured with the push envelope (README, "The load share in the double support").
+# K [m/(N·s)] and T [s] (T lets d return to 0 where the forces cannot follow, e.g. a foot off the ground): the only
+# values measured, with the push envelope and the walks (README, "The load share in the double support").
 GAIN = 1e-4
 DAMPING_S = 1.0
 SINGLE_SUPPORT_S = 0.1
