@@ -36,7 +36,7 @@ DAMPING_S = 1.0
 SINGLE_SUPPORT_S = 0.1
 MAX_OFFSET = 0.02
 SNAP = 1e-6  # [m]: in a single support, a smaller d is 0 (the reference as it is)
-MIN_LOAD = 100.0  # [N] of both feet together: below it (a foot barely down) d is not driven
+MIN_LOAD = 100.0  # [N] of both feet together: below it the robot does not stand on them (e.g. on the crane)
 
 
 @dataclass
