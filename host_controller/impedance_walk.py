@@ -230,9 +230,7 @@ class ImpedanceWalkController:
         drop = self.capture_error.swing_drop(self.reference.plan.footsteps[i + 1], swing.position[:2])
         if drop <= 0.0:
             return ref
-        position = swing.position.copy()
-        position[2] += drop
-        raised = replace(swing, position=position)
+        raised = swing.raised(drop)
         if ref.support is SupportPhase.LEFT:
             return replace(ref, right_foot=raised)
         return replace(ref, left_foot=raised)

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from host_controller.reference_trajectory import FootReference, ReferenceState, SupportPhase
+from host_controller.reference_trajectory import ReferenceState, SupportPhase
 
 # K [m/(N·s)] and T [s] (T lets d return to 0 where the forces cannot follow, e.g. a foot off the ground): the only
 # values measured, with the push envelope and the walks (README, "The load share in the double support").
@@ -70,7 +70,7 @@ class FootForceDifference:
         d = self.update(ref, left_fz, right_fz)
         if d == 0.0:
             return ref
-        return replace(ref, left_foot=_raised(ref.left_foot, -0.5 * d), right_foot=_raised(ref.right_foot, 0.5 * d))
+        return replace(ref, left_foot=ref.left_foot.raised(-0.5 * d), right_foot=ref.right_foot.raised(0.5 * d))
 
 
 def left_share(zmp: np.ndarray, left: np.ndarray, right: np.ndarray) -> float:
@@ -81,9 +81,3 @@ def left_share(zmp: np.ndarray, left: np.ndarray, right: np.ndarray) -> float:
     if span <= 0.0:
         return 0.5
     return min(max(float((zmp - right) @ between) / span, 0.0), 1.0)
-
-
-def _raised(foot: FootReference, dz: float) -> FootReference:
-    position = foot.position.copy()
-    position[2] += dz
-    return replace(foot, position=position)

@@ -57,6 +57,12 @@ class FootReference:
     yaw_rate: float
     yaw_acceleration: float
 
+    def raised(self, dz: float) -> FootReference:
+        """The same reference with the sole ``dz`` [m] higher (negative: lower)."""
+        position = self.position.copy()
+        position[2] += dz
+        return replace(self, position=position)
+
 
 @dataclass(frozen=True)
 class ReferenceState:
