@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/push_recovery.py [--directions 0,45,...] [--phases ss_early,...] [--seeds 1,2,3]
         [--adjustment off|on|both] [--steps N] [--push-s S] [--max-impulse NS] [--resolution NS] [--jobs J]
-        [--perturb SHARE] [--foot-lift M] [--plot FILE.png]
+        [--perturb SHARE] [--foot-lift M] [--heading-hold] [--plot FILE.png]
 
 The walk of the ``walk`` scenario (0.55 m steps at 0.667 m/s, impedance control, sensor noise and gear friction
 on) for ``--steps`` steps on the in-process harness (every frame over the CAN timing models). In the third single
@@ -17,7 +17,9 @@ prints every trial, a table and, with ``--plot``, a polar plot of the envelope. 
 8 directions × 4 phases × 3 seeds; ``--directions``, ``--phases`` and ``--seeds`` take reduced ones.
 ``--perturb 0.1``: the plant is not the host's model (masses, COMs, inertias, gear friction and sole stiffness
 each by its own factor within ±10 %, perturbation seed 1: the README's perturbed plant; bench.plant.perturbation).
-``--foot-lift`` [m]: how high the swing foot is lifted (the walk's 0.03 m by default).
+``--foot-lift`` [m]: how high the swing foot is lifted (the walk's 0.03 m by default). ``--heading-hold``: with
+the adjustment on, the footsteps are also turned against the heading lost to the feet turning on the ground
+(gait.heading_hold, as in the shipped walks; off by default, as the README's envelope was measured).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class PushedWalk:
     push_s: float
     perturb: float = 0.0
     foot_lift: float = DEFAULT_LIFT_M
+    heading_hold: bool = False  # with the adjustment only
 
 
 def survives(walk: PushedWalk, impulse: float) -> tuple[bool, str, float]:
@@ -67,7 +70,12 @@ def survives(walk: PushedWalk, impulse: float) -> tuple[bool, str, float]:
     from host_controller.impedance_walk import ImpedanceWalkController
 
     gait = GaitParameters(
-        speed=0.667, step_length=0.55, n_steps=walk.steps, step_adjustment=walk.adjustment, foot_lift=walk.foot_lift
+        speed=0.667,
+        step_length=0.55,
+        n_steps=walk.steps,
+        step_adjustment=walk.adjustment,
+        heading_hold=walk.adjustment and walk.heading_hold,
+        foot_lift=walk.foot_lift,
     )
     controller = ImpedanceWalkController(gait)
     host = Host(CommunicationMatrix.load(), controller)
@@ -132,6 +140,7 @@ def main() -> None:
     ap.add_argument("--perturb", type=float, default=0.0, help="plant perturbation share, e.g. 0.1 (0: nominal)")
     ap.add_argument("--foot-lift", type=float, default=DEFAULT_LIFT_M,
                     help=f"swing foot's lift [m] ({DEFAULT_LIFT_M:g}, the walk's)")  # fmt: skip
+    ap.add_argument("--heading-hold", action="store_true", help="with the adjustment: the heading hold too (off)")
     ap.add_argument("--plot", help="write a polar plot of the envelope to this PNG")
     args = ap.parse_args()
     phases = [p for p in args.phases.split(",") if p]
@@ -147,11 +156,14 @@ def main() -> None:
     plant = f"perturbed plant (±{args.perturb:.0%}, seed 1)" if args.perturb else "nominal plant"
     print(
         f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, foot lift {args.foot_lift:g} m, "
-        f"push {args.push_s:g} s on the torso, {plant}"
+        f"push {args.push_s:g} s on the torso, {plant}" + (", heading hold on" if args.heading_hold else "")
     )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
-        walks = [PushedWalk(d, p, s, m, args.steps, args.push_s, args.perturb, args.foot_lift) for m, p, d, s in cells]
+        walks = [
+            PushedWalk(d, p, s, m, args.steps, args.push_s, args.perturb, args.foot_lift, args.heading_hold)
+            for m, p, d, s in cells
+        ]
         futures = {pool.submit(bisect, walk, args.max_impulse, args.resolution): walk for walk in walks}
         for future in as_completed(futures):  # each cell's trials as soon as it is done
             walk = futures[future]

@@ -52,6 +52,19 @@ class FootstepPlan:
         steps = [s if i < first else replace(s, position=s.position + d) for i, s in enumerate(self.footsteps)]
         return FootstepPlan(steps)
 
+    def turned(self, first: int, pivot_xy: Sequence[float], angle: float) -> FootstepPlan:
+        """A copy with footsteps[first:] turned by ``angle`` [rad] about the vertical through pivot_xy [m]:
+        positions about the pivot, yaws by the angle."""
+        c, s = math.cos(angle), math.sin(angle)
+        turn = np.array([[c, -s], [s, c]])
+        pivot = np.asarray(pivot_xy, dtype=float)[:2]
+
+        def turned_step(step: Footstep) -> Footstep:
+            xy = pivot + turn @ (step.position[:2] - pivot)
+            return replace(step, position=np.array([xy[0], xy[1], step.position[2]]), yaw=step.yaw + angle)
+
+        return FootstepPlan([s if i < first else turned_step(s) for i, s in enumerate(self.footsteps)])
+
 
 def _other(side: Side) -> Side:
     return "right" if side == "left" else "left"

@@ -39,7 +39,9 @@ class GaitParameters:
     feet as the reference ZMP shares it (:mod:`load_share`), multibody_zmp: the COG reference of eq. 6–7 corrected for
     the legs' dynamics on the host's model (:mod:`multibody_zmp`; impedance control, fixed footstep plan),
     hold_swing: the swing leg turned against the stance leg's measured deviation from the inverse kinematics
-    (``ImpedanceWalkController._hold_swing``; impedance control).
+    (``ImpedanceWalkController._hold_swing``; impedance control), heading_hold: the footsteps after each landing
+    turned against the heading the robot lost to its feet turning on the ground, seen by the orientation sensor's
+    yaw with the gyro bias taken while standing (:mod:`heading`; with step_adjustment).
     """
 
     speed: float = 0.667
@@ -62,6 +64,7 @@ class GaitParameters:
     step_adjustment: bool = False
     multibody_zmp: bool = False
     hold_swing: bool = False
+    heading_hold: bool = False
     foot: FootContact = field(default_factory=FootContact)
 
     def __post_init__(self) -> None:
@@ -73,6 +76,8 @@ class GaitParameters:
             raise ValueError("step width too small for the lateral ZMP choice")
         if self.multibody_zmp and self.step_adjustment:
             raise ValueError("multibody_zmp is computed for a fixed footstep plan: not with step_adjustment")
+        if self.heading_hold and not self.step_adjustment:
+            raise ValueError("heading_hold re-plans the footsteps as the step adjustment does: only with it")
 
     @property
     def step_duration(self) -> float:

@@ -21,6 +21,7 @@ over ``settle_s``; the gait (which itself starts and ends standing) follows.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -29,6 +30,7 @@ from canbus.protocol import ControlMode
 from host_controller.ankle_impedance import AnkleImpedanceController
 from host_controller.capture_point import CapturePointStepper, StepAdjustment, TiltCapturePointEstimate
 from host_controller.gait_parameters import GaitParameters
+from host_controller.heading import HeadingEstimate
 from host_controller.host import JointSetpoints
 from host_controller.impedance_gains import CascadeGains, DesiredPoles, PendulumModel, design_cascade_gains
 from host_controller.inverse_dynamics import InverseDynamics
@@ -55,6 +57,11 @@ DESIRED_POLES = {"roll": DesiredPoles(1.5, 0.7, 12.0, 0.5), "pitch": DesiredPole
 TOUCH_DOWN_FZ = 100.0
 TOUCH_DOWN_EARLY_S = 0.1
 TOUCH_DOWN_SETTLE_S = 0.01
+# The heading hold (`_hold_heading`): at the start of each single support the footsteps after its landing turn by
+# what the robot has turned off its plan, once that exceeds HEADING_DEADBAND [rad] (0.25°, chosen, not tuned), by
+# at most HEADING_MAX_TURN [rad] per step (1°; the robot turned by up to 1.3° in one step, and `curve` turns 15°).
+HEADING_DEADBAND = math.radians(0.25)
+HEADING_MAX_TURN = math.radians(1.0)
 _INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 _FEET = {"l": SupportPhase.LEFT, "r": SupportPhase.RIGHT}
 #: Per foot: its support phase and its two ankle loops (roll from the lateral, pitch from the sagittal), each as
@@ -118,6 +125,9 @@ class ImpedanceWalkController:
         self.adjustments = 0  # landings moved (re-plans of the reference)
         self.early_touch_downs = 0  # swing feet that met the ground early and landed where they were
         self.cog_correction = MultibodyCogCorrection(self.reference, gait, cycle_s) if gait.multibody_zmp else None
+        self.heading = HeadingEstimate(cycle_s) if gait.heading_hold else None
+        self.heading_turned = 0.0  # the footsteps' turn by the heading hold so far [rad]
+        self._heading_single = -1  # the single support the heading hold last looked at (it turns at a new one)
 
     def start(self, t_ns: int, state: RobotState) -> None:
         self._t0_ns = t_ns
@@ -155,6 +165,8 @@ class ImpedanceWalkController:
             qd = np.array([s[1] for s in samples])
             ramp = self._ramp.evaluate(t)[0]
             tau = ramp * self.stand_tau if self.feed_forward else np.zeros_like(q)
+            if self.heading is not None:
+                self.heading.stand(t, float(state.orientation[2]))
             return JointSetpoints(q, qd, tau)
         t_gait = min(t - self.settle_s, self.reference.end_time)
         if self.stepper is not None:
@@ -184,6 +196,8 @@ class ImpedanceWalkController:
         error = self.capture_error.update(state.orientation, state.rate)
         self.reference.replan_step()  # at most one single support of a re-plan per cycle
         i = self.reference.single_support_at(t)
+        if self.heading is not None:
+            self._hold_heading(t, i, state)
         if i is None:
             return
         t0 = self.reference.single_support_start(i)
@@ -198,6 +212,28 @@ class ImpedanceWalkController:
         if float(np.hypot(*(adjustment.landing - steps[i + 2].position[:2]))) > 0.01:
             self.reference.move_landing(t, adjustment.landing, defer=True)
             self.adjustments += 1
+
+    def _hold_heading(self, t: float, i: int | None, state: RobotState) -> None:
+        """The heading hold (:mod:`heading`): the gyro bias from the yaw up to the first single support (the blend
+        into the standing pose and the start shift, in which the robot does not turn), then at the first cycle of
+        each single support i the footsteps after its landing turned against the slip, so that the walk goes on in
+        the planned direction in the world."""
+        yaw = float(state.orientation[2])
+        if t < self.reference.single_support_start(0):
+            self.heading.stand(t + self.settle_s, yaw)
+            return
+        self.heading.walk(t + self.settle_s, yaw, float(self.last_reference.upper_body_rotation[2]))
+        if i is None or i == self._heading_single:
+            return
+        self._heading_single = i
+        wanted = -self.heading.slip - self.heading_turned
+        if abs(wanted) < HEADING_DEADBAND or i + 3 >= len(self.reference.plan):
+            return
+        angle = max(-HEADING_MAX_TURN, min(HEADING_MAX_TURN, wanted))
+        pivot = self.reference.plan.footsteps[i + 2].position
+        self.nominal_plan = self.nominal_plan.turned(i + 3, pivot, angle)
+        self.reference.turn_remaining(t, angle, defer=True)
+        self.heading_turned += angle
 
     def _take_early_touch_down(self, t: float, i: int, t0: float, t1: float, state: RobotState) -> bool:
         """A swing foot that meets the ground early (the constants above) lands where it is: the support switches

@@ -251,6 +251,20 @@ class ReferenceGenerator:
             self.finish_replan()
         return offset[:2]
 
+    def turn_remaining(self, t: float, angle: float, defer: bool = False) -> None:
+        """Turn every footstep after the landing of the single support under way at t by ``angle`` [rad] about
+        that landing (a heading correction, :mod:`heading`): the next swing turns its foot by the angle, as on a
+        curve, and the walk goes on in the new direction. The phases after this single support are re-planned
+        (eq. 6–7), ``defer`` as in `move_landing`; this single support is unchanged."""
+        i = self.single_support_at(t)
+        if i is None:
+            raise ValueError(f"t = {t:.3f} s is in no single support")
+        self.plan = self.plan.turned(i + 3, self.plan.footsteps[i + 2].position, angle)
+        s = self._singles[i]
+        self._pending = (i, i + 1, s.t0 + s.duration)
+        if not defer:
+            self.finish_replan()
+
     def replan_step(self) -> bool:
         """Re-plan the next single support a deferred `move_landing` or `touch_down` left; True while some are
         left."""

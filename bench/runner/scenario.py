@@ -79,6 +79,11 @@ SCHEMA = {
                     "type": "boolean",
                     "description": "swing leg turned against the stance leg's measured deviation (impedance control)",
                 },
+                "heading_hold": {
+                    "type": "boolean",
+                    "description": "footsteps turned against the heading lost to the feet turning on the ground "
+                    "(impedance control, with step_adjustment)",
+                },
             },
         },
         "plant": {
@@ -205,13 +210,15 @@ def load(name_or_path: str) -> Scenario:
         PushSpec(p["start"], p["duration"], tuple(p["force"]), p.get("body", "torso")) for p in raw.get("push", [])
     )
     gait, controller = raw.get("gait", {}), raw.get("host", {}).get("controller", "impedance")
-    for option in ("step_adjustment", "multibody_zmp", "hold_swing"):
+    for option in ("step_adjustment", "multibody_zmp", "hold_swing", "heading_hold"):
         if gait.get(option) and controller != "impedance":
             raise ScenarioError(
                 f'{path.name}: gait.{option}: true needs host.controller = "impedance" (not {controller!r})'
             )
     if gait.get("multibody_zmp") and gait.get("step_adjustment"):
         raise ScenarioError(f"{path.name}: gait.multibody_zmp needs a fixed footstep plan: not with step_adjustment")
+    if gait.get("heading_hold") and not gait.get("step_adjustment"):
+        raise ScenarioError(f"{path.name}: gait.heading_hold: true needs gait.step_adjustment = true")
     try:
         faults = parse_faults(raw.get("fault", []), path)
     except ConfigError as exc:
