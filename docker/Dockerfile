@@ -37,7 +37,7 @@ RUN --mount=type=secret,id=pip_cert \
 WORKDIR /opt/johnnie-bench
 
 # The project itself, installed non-editably like a user's wheel (no network: everything is there).
-COPY pyproject.toml README.md budgets.toml ./
+COPY pyproject.toml README.md LICENSE budgets.toml ./
 COPY dbc ./dbc
 COPY canbus ./canbus
 COPY firmware_emulator ./firmware_emulator
