@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/push_recovery.py [--directions 0,45,...] [--phases ss_early,...] [--seeds 1,2,3]
         [--adjustment off|on|both] [--steps N] [--push-s S] [--max-impulse NS] [--resolution NS] [--jobs J]
-        [--perturb SHARE] [--foot-lift M] [--heading-hold] [--plot FILE.png]
+        [--perturb SHARE] [--foot-lift M] [--heading-hold] [--hold-swing] [--plot FILE.png]
 
 The walk of the ``walk`` scenario (0.55 m steps at 0.667 m/s, impedance control, sensor noise and gear friction
 on) for ``--steps`` steps on the in-process harness (every frame over the CAN timing models). In the third single
@@ -20,6 +20,8 @@ each by its own factor within ±10 %, perturbation seed 1: the README's perturbe
 ``--foot-lift`` [m]: how high the swing foot is lifted (the walk's 0.03 m by default). ``--heading-hold``: with
 the adjustment on, the footsteps are also turned against the heading lost to the feet turning on the ground
 (gait.heading_hold, as in the shipped walks; off by default, as the README's envelope was measured).
+``--hold-swing``: with the adjustment on, the swing leg held on its path against the stance leg's deviation
+(gait.hold_swing, as in the shipped walks; off by default, likewise).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class PushedWalk:
     perturb: float = 0.0
     foot_lift: float = DEFAULT_LIFT_M
     heading_hold: bool = False  # with the adjustment only
+    hold_swing: bool = False  # with the adjustment only
 
 
 def survives(walk: PushedWalk, impulse: float) -> tuple[bool, str, float]:
@@ -75,6 +78,7 @@ def survives(walk: PushedWalk, impulse: float) -> tuple[bool, str, float]:
         n_steps=walk.steps,
         step_adjustment=walk.adjustment,
         heading_hold=walk.adjustment and walk.heading_hold,
+        hold_swing=walk.adjustment and walk.hold_swing,
         foot_lift=walk.foot_lift,
     )
     controller = ImpedanceWalkController(gait)
@@ -141,6 +145,7 @@ def main() -> None:
     ap.add_argument("--foot-lift", type=float, default=DEFAULT_LIFT_M,
                     help=f"swing foot's lift [m] ({DEFAULT_LIFT_M:g}, the walk's)")  # fmt: skip
     ap.add_argument("--heading-hold", action="store_true", help="with the adjustment: the heading hold too (off)")
+    ap.add_argument("--hold-swing", action="store_true", help="with the adjustment: the swing leg held too (off)")
     ap.add_argument("--plot", help="write a polar plot of the envelope to this PNG")
     args = ap.parse_args()
     phases = [p for p in args.phases.split(",") if p]
@@ -156,12 +161,16 @@ def main() -> None:
     plant = f"perturbed plant (±{args.perturb:.0%}, seed 1)" if args.perturb else "nominal plant"
     print(
         f"walk 0.55 m steps at 0.667 m/s (2.4 km/h), {args.steps} steps, foot lift {args.foot_lift:g} m, "
-        f"push {args.push_s:g} s on the torso, {plant}" + (", heading hold on" if args.heading_hold else "")
+        f"push {args.push_s:g} s on the torso, {plant}"
+        + (", heading hold on" if args.heading_hold else "")
+        + (", swing leg held" if args.hold_swing else "")
     )
     envelope: dict[tuple[bool, str, float], float] = {}
     with ProcessPoolExecutor(args.jobs) as pool:
         walks = [
-            PushedWalk(d, p, s, m, args.steps, args.push_s, args.perturb, args.foot_lift, args.heading_hold)
+            PushedWalk(
+                d, p, s, m, args.steps, args.push_s, args.perturb, args.foot_lift, args.heading_hold, args.hold_swing
+            )
             for m, p, d, s in cells
         ]
         futures = {pool.submit(bisect, walk, args.max_impulse, args.resolution): walk for walk in walks}

@@ -13,7 +13,10 @@ double support the feet carry the load as the reference ZMP shares it (:mod:`loa
 
 For fast gaits: ``gait.multibody_zmp`` corrects the COG reference of eq. 6–7 for the legs' own dynamics, which the
 lumped-mass model leaves out (:mod:`multibody_zmp`); ``gait.hold_swing`` keeps the swing foot on its path where the
-stance leg is not where the inverse kinematics put it (`_hold_swing`).
+stance leg is not where the inverse kinematics put it (`_hold_swing`; the shipped walks with the step adjustment
+use it too: without it, on a plant that is not the host's model, swing feet met the ground early and short).
+``gait.heading_hold`` turns the footsteps against the heading the robot loses to its feet turning on the ground
+(`_hold_heading`, :mod:`heading`).
 
 At start the robot is brought from the pose it stands in to the gait's standing pose with a fifth-order blend
 over ``settle_s``; the gait (which itself starts and ends standing) follows.
