@@ -63,7 +63,7 @@ class FootstepPlan:
             xy = pivot + turn @ (step.position[:2] - pivot)
             return replace(step, position=np.array([xy[0], xy[1], step.position[2]]), yaw=step.yaw + angle)
 
-        return FootstepPlan([s if i < first else turned_step(s) for i, s in enumerate(self.footsteps)])
+        return FootstepPlan([step if i < first else turned_step(step) for i, step in enumerate(self.footsteps)])
 
 
 def _other(side: Side) -> Side:
