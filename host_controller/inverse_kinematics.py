@@ -167,6 +167,7 @@ class InverseKinematics:
         self._sole_xpos = tuple(d.site_xpos[s] for s in r.sole_sites)
         self._sole_xmat = tuple(d.site_xmat[s] for s in r.sole_sites)
         self._measured: mujoco.MjData | None = None  # for `sole_offset`
+        self._joint_of_dof = m.dof_jntid[r.dof_adr].tolist()  # per joint in JOINT_NAMES order: its MuJoCo joint
         self._err_rows = tuple(e[o : o + 3] for o in range(0, N_TASK, 3))
         self._jac_rows = tuple(j[o : o + 3] for o in range(0, N_TASK, 3))
         self.reset(self.initial_guess())
@@ -237,15 +238,21 @@ class InverseKinematics:
         a, world, through its anchor o) turns everything above it, the swing sole too, by −δ about a through o. The
         swing leg cancels that to first order, J_swing·Δq = (δ·a × (p_sole − o), δ·a), with J_swing the swing
         sole's 6×6 Jacobian of its leg joints at the last solution (``stance``: 0 left, 1 right)."""
-        r, m, d = self.robot, self.robot.model, self.data
+        r, d = self.robot, self.data
         swing = 1 - stance
-        site = r.sole_sites[swing]
-        twist = np.zeros(6)
+        sx, sy, sz = d.site_xpos[r.sole_sites[swing]].tolist()
+        # Python floats: the IEEE operations of np.cross and of adding its products to a zero twist, in that order,
+        # without numpy's cost per call on 3-vectors (np.cross: ~20 µs a call, six per single-support cycle).
+        vx = vy = vz = wx = wy = wz = 0.0
         for index, angle in rotations:
-            joint = m.dof_jntid[r.dof_adr[index]]
-            axis, anchor = d.xaxis[joint], d.xanchor[joint]
-            twist[:3] += angle * np.cross(axis, d.site_xpos[site] - anchor)
-            twist[3:] += angle * axis
+            joint = self._joint_of_dof[index]
+            (ax, ay, az), (ox, oy, oz) = d.xaxis[joint].tolist(), d.xanchor[joint].tolist()
+            px, py, pz = sx - ox, sy - oy, sz - oz
+            vx += angle * (ay * pz - az * py)
+            vy += angle * (az * px - ax * pz)
+            vz += angle * (ax * py - ay * px)
+            wx, wy, wz = wx + angle * ax, wy + angle * ay, wz + angle * az
+        twist = np.array([vx, vy, vz, wx, wy, wz])
         rows = slice(6 + 6 * swing, 12 + 6 * swing)
         cols = r.dof_adr[6 * swing : 6 * swing + 6]
         return _dls(self._jac[rows][:, cols], twist, self.config.damping)
