@@ -8,11 +8,11 @@ inverse kinematics, inverse-dynamics feed-forward, the ankle impedance cascade, 
 harness (the plant's and the boards' Python between two host cycles evicts the host's code and data from the
 core's caches), and alone (the same frames fed again to a fresh host in lockstep, nothing else in the process: the
 host process of the realtime configuration, which has a core of its own; its setpoints are checked equal to the
-walk's); its slot is the 0.8 ms of the 2 ms cycle after the 1.2 ms compute point; the same with the capture-point
-step adjustment on
-(gait.step_adjustment), and the adjustment's own parts: the capture-point estimate and the landing planner, run
-every cycle, and the reference's re-plan (``move_landing``), run only when the landing moves by more than 1 cm:
-at once, and deferred as the host runs it (one single support per cycle).
+walk's); its slot is the 0.8 ms of the 2 ms cycle after the 1.2 ms compute point. The same with the capture-point
+step adjustment on (gait.step_adjustment), and with the gait of the shipped ``walk`` scenario (the step adjustment
+and the heading and swing-leg holds, 2 steps). Last, the adjustment's own parts: the capture-point estimate and the
+landing planner, run every cycle, and the reference's re-plan (``move_landing``), run only when the landing moves by
+more than 1 cm: at once, and deferred as the host runs it (one single support per cycle).
 Run: ``.venv/bin/python benchmarks/inverse_kinematics_timing.py [n_steps]``.
 """
 
@@ -60,6 +60,10 @@ def main() -> None:
     print_host_cycle(
         "impedance + step adjustment", *walk_compute_ms(lambda: ImpedanceWalkController(adjusted), adjusted)
     )
+    from bench.runner.scenario import load
+
+    shipped = GaitParameters(**{**load("walk").gait, "n_steps": 2})
+    print_host_cycle("walk scenario's", *walk_compute_ms(lambda: ImpedanceWalkController(shipped), shipped))
     print_adjustment_parts()
 
 

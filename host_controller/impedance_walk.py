@@ -25,7 +25,6 @@ over ``settle_s``; the gait (which itself starts and ends standing) follows.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -271,8 +270,8 @@ class ImpedanceWalkController:
             return ref
         raised = swing.raised(drop)
         if ref.support is SupportPhase.LEFT:
-            return replace(ref, right_foot=raised)
-        return replace(ref, left_foot=raised)
+            return ref.with_feet(right=raised)
+        return ref.with_feet(left=raised)
 
     def _feed_forward(self, solution: IkSolution, ref: ReferenceState) -> np.ndarray:
         """Inverse dynamics of the IK motion (q̈ by differencing q̇ over the host cycle) with the planned support."""

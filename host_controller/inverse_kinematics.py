@@ -130,7 +130,14 @@ def _euler_quat(angles: np.ndarray) -> np.ndarray:
     return q
 
 
-_quat_zyx = AngleMemo(_euler_quat)  # the few distinct targets of a gait (soles' and torso's yaw change in turns)
+def _sole_quats(yaw: np.ndarray) -> np.ndarray:
+    """Both level soles' unit quaternions (2 × 4, w first) for their yaw (left, right) [rad]."""
+    return np.array([_euler_quat(np.array([0.0, 0.0, yaw[0]])), _euler_quat(np.array([0.0, 0.0, yaw[1]]))])
+
+
+# The few distinct targets of a gait (the soles' and the torso's yaw change in turns).
+_quat_zyx = AngleMemo(_euler_quat)
+_sole_quat_pair = AngleMemo(_sole_quats)
 
 
 class InverseKinematics:
@@ -208,7 +215,8 @@ class InverseKinematics:
         qpos, step, unknown = self._qpos, self._step, self._unknown_dofs
         if dt > 0.0:
             mujoco.mj_integratePos(m, qpos, self._qdot, dt)
-        qpos[self._direct_qpos] = np.clip(target.direct, self._direct_min, self._direct_max)
+        # np.clip's operation (max, then min) without its Python wrapper (~15 µs of a 0.4 ms cycle)
+        qpos[self._direct_qpos] = np.minimum(np.maximum(target.direct, self._direct_min), self._direct_max)
         goal = _Goal.of(target)
         iterations = 0
         clamped: tuple[str, ...] = ()
@@ -355,13 +363,12 @@ class _Goal:
     cog: np.ndarray
     torso_quat: np.ndarray
     sole_position: np.ndarray
-    sole_quat: tuple[np.ndarray, np.ndarray]
+    sole_quat: np.ndarray  # 2 × 4: left, right
 
     @classmethod
     def of(cls, t: TaskTarget) -> _Goal:
-        yaw = np.asarray(t.sole_yaw, dtype=float)
-        soles = (_quat_zyx(np.array([0.0, 0.0, yaw[0]])), _quat_zyx(np.array([0.0, 0.0, yaw[1]])))
-        return cls(np.asarray(t.cog, dtype=float), _quat_zyx(t.torso_rpy), np.asarray(t.sole_position), soles)
+        cog = np.asarray(t.cog, dtype=float)
+        return cls(cog, _quat_zyx(t.torso_rpy), np.asarray(t.sole_position), _sole_quat_pair(t.sole_yaw))
 
 
 def _dls(jac: np.ndarray, rhs: np.ndarray, damping: float) -> np.ndarray:

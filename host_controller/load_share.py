@@ -23,7 +23,7 @@ foot's path and the landing are the reference's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,7 +70,7 @@ class FootForceDifference:
         d = self.update(ref, left_fz, right_fz)
         if d == 0.0:
             return ref
-        return replace(ref, left_foot=ref.left_foot.raised(-0.5 * d), right_foot=ref.right_foot.raised(0.5 * d))
+        return ref.with_feet(ref.left_foot.raised(-0.5 * d), ref.right_foot.raised(0.5 * d))
 
 
 def left_share(zmp: np.ndarray, left: np.ndarray, right: np.ndarray) -> float:

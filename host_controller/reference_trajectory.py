@@ -61,7 +61,7 @@ class FootReference:
         """The same reference with the sole ``dz`` [m] higher (negative: lower)."""
         position = self.position.copy()
         position[2] += dz
-        return replace(self, position=position)
+        return _changed(self, position=position)
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,11 @@ class ReferenceState:
             "support": self.support.name,
         }
 
+    def with_feet(self, left: FootReference | None = None, right: FootReference | None = None) -> ReferenceState:
+        """The same references with the given sole references in place of the planned ones."""
+        left = self.left_foot if left is None else left
+        return _changed(self, left_foot=left, right_foot=self.right_foot if right is None else right)
+
     @property
     def swing_foot(self) -> FootReference | None:
         """The foot swinging forward (x_Fs, φ_Fs of x_ref), None in double support."""
@@ -115,6 +120,18 @@ class ReferenceState:
         if self.support is SupportPhase.RIGHT:
             return self.left_foot
         return None
+
+
+def _changed(record, **changes):
+    """``dataclasses.replace(record, **changes)`` for the frozen references above (no ``__post_init__``, no cached
+    property: their ``__dict__`` holds their fields and nothing else) without its per-field Python: 0.7 µs instead
+    of 6 µs, up to five a host cycle."""
+    if not changes.keys() <= record.__dataclass_fields__.keys():
+        unknown = sorted(changes.keys() - record.__dataclass_fields__.keys())
+        raise TypeError(f"{type(record).__name__} has no field {unknown}")
+    new = object.__new__(type(record))
+    new.__dict__.update(record.__dict__, **changes)
+    return new
 
 
 @dataclass(frozen=True)

@@ -1,3 +1,4 @@
+import dataclasses
 import itertools
 import math
 
@@ -5,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
+from host_controller import reference_trajectory
 from host_controller.footstep_plan import Footstep, plan_footsteps
 from host_controller.gait_parameters import GaitParameters
 from host_controller.reference_trajectory import ReferenceGenerator, SupportPhase
@@ -170,3 +172,20 @@ def test_each_inner_single_support_starts_where_the_double_support_before_it_arr
         start = gen.sample(gen.single_support_start(i))
         arrival = end.cog_position[:2] + 0.5 * td * (end.cog_velocity[:2] + start.cog_velocity[:2])
         np.testing.assert_allclose(start.cog_position[:2], arrival, rtol=0, atol=1e-12, err_msg=f"single {i}")
+
+
+def test_a_reference_with_other_feet_equals_dataclasses_replace_and_leaves_the_original() -> None:
+    ref = ReferenceGenerator(GaitParameters(n_steps=2)).sample(1.5)
+    raised = ref.left_foot.raised(0.01)
+    assert raised.position.tolist() == [*ref.left_foot.position[:2], ref.left_foot.position[2] + 0.01]
+    assert raised.velocity is ref.left_foot.velocity and raised.yaw == ref.left_foot.yaw
+    changed = ref.with_feet(left=raised)
+    expected = dataclasses.replace(ref, left_foot=raised)
+    for name in (f.name for f in dataclasses.fields(ref)):
+        assert getattr(changed, name) is getattr(expected, name), name
+    assert ref.left_foot is not raised and changed.right_foot is ref.right_foot
+    both = ref.with_feet(raised, raised)
+    assert both.left_foot is raised and both.right_foot is raised and both.swing_foot is raised
+    assert ref.with_feet().left_foot is ref.left_foot and ref.with_feet().right_foot is ref.right_foot
+    with pytest.raises(TypeError, match="no field"):
+        reference_trajectory._changed(ref, left_fot=raised)
