@@ -51,6 +51,14 @@ class LoggedFrames:
         starts = range(0, len(flat), CLASSIC_BYTES)
         return [flat[a : a + n] for a, n in zip(starts, self.dlc.tolist(), strict=True)]
 
+    def take(self, rows: np.ndarray) -> LoggedFrames:
+        """The frames at ``rows`` (indices into these frames), in that order."""
+        sender = self.sender
+        picked = [sender[i] for i in rows.tolist()]
+        columns = (self.bus, self.frame_id, self.extended, self.fd, self.brs, self.dlc, self.payload)
+        times = (self.queued_ns[rows], self.start_ns[rows], self.end_ns[rows])
+        return LoggedFrames(self.buses, *(c[rows] for c in columns), picked, *times)
+
     def bus_names(self) -> list[str]:
         """The bus of every frame."""
         return np.array(self.buses, dtype=object)[self.bus].tolist() if len(self) else []

@@ -14,8 +14,11 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from bench.log.log_reader import BenchLogReader
-from bench.replay.bus_replay import ReplayError, logged_deliveries
+from bench.log.logged_frames import LoggedFrames, logged_frames
+from bench.replay.bus_replay import ReplayError, deliveries_of
 from bench.runner import scenario as scenarios
 from canbus.lockstep_clock import TICK_NS
 from canbus.matrix import CommunicationMatrix
@@ -115,19 +118,20 @@ def replay_into_host(
     matrix = log.matrix()
     timing = HostTiming(modeled_compute_ns=round((setup.modeled_compute_ms if setup else 0.0) * 1e6))
     host = Host(matrix, controller, timing)
-    deliveries = logged_deliveries(log)
-    logged = _setpoints(matrix, ((d.frame, d.queued_ns) for d in deliveries if d.frame.sender == HOST))
-    last_tick = max((d.queued_ns for d in deliveries if d.frame.sender == HOST), default=-1) // TICK_NS
-    received = sorted(
-        (d for d in deliveries if d.frame.sender != HOST), key=lambda d: (d.end_ns, matrix.buses[d.frame.bus].index)
-    )
+    frames = logged_frames(log)
+    from_host = np.array(frames.sender, dtype=object) == HOST
+    sent_rows, received_rows = np.flatnonzero(from_host), np.flatnonzero(~from_host)
+    logged = _logged_setpoints(matrix, frames.take(sent_rows))
+    last_tick = int(frames.queued_ns[sent_rows].max()) // TICK_NS if len(sent_rows) else -1
+    # received frames by receive time, then bus (a stable sort: log order within a bus), as the host got them
+    bus_index = np.array([matrix.buses[b].index for b in frames.buses], dtype=np.int64)
+    order = received_rows[np.lexsort((bus_index[frames.bus[received_rows]], frames.end_ns[received_rows]))]
+    received = deliveries_of(frames.take(order))
+    ticks_ns = np.arange(last_tick + 1, dtype=np.int64) * TICK_NS
+    upto = np.searchsorted(frames.end_ns[order], ticks_ns, side="right").tolist()  # delivered by each tick
     sent = []
     i = 0
-    for k in range(last_tick + 1):
-        t_ns = k * TICK_NS
-        j = i
-        while j < len(received) and received[j].end_ns <= t_ns:
-            j += 1
+    for t_ns, j in zip(ticks_ns.tolist(), upto, strict=True):
         sent += [(frame, t_ns) for frame in host.tick(t_ns, received[i:j])]
         i = j
         host.reports.clear()
@@ -136,6 +140,25 @@ def replay_into_host(
     result = ProcessReplayResult(controller_name or (type(controller).__name__ if given else name))
     _compare(result, logged, replayed, matrix, tolerance, keep)
     return result
+
+
+def _logged_setpoints(matrix: CommunicationMatrix, frames: LoggedFrames) -> dict[tuple[int, str, int], bytes]:
+    """The SETPOINT frames among logged ``frames`` by (queued time, bus, id), as :func:`_setpoints` keys them."""
+    buses = frames.buses
+    wanted = {
+        (buses.index(b), m.frame_id)
+        for b, info in matrix.buses.items()
+        if b in buses
+        for m in info.db.messages
+        if m.name.startswith(SETPOINT_PREFIX)
+    }
+    key = frames.bus * (1 << 32) + frames.frame_id
+    rows = np.flatnonzero(np.isin(key, [b * (1 << 32) + i for b, i in wanted]))
+    chosen = frames.take(rows)
+    names = [buses[b] for b in chosen.bus.tolist()]
+    return dict(
+        zip(zip(chosen.queued_ns.tolist(), names, chosen.frame_id.tolist(), strict=True), chosen.data, strict=True)
+    )
 
 
 def _setpoints(matrix: CommunicationMatrix, frames) -> dict[tuple[int, str, int], bytes]:

@@ -17,9 +17,10 @@ from bench.replay.bus_replay import ReplayError, ReplayOptions, logged_deliverie
 from bench.replay.process_replay import replay_into_host
 from canbus.bus_timing import Delivery
 from canbus.codec import BusCodec
+from canbus.lockstep_clock import TICK_NS
 from canbus.matrix import CommunicationMatrix
 from canbus.transport import open_bus
-from host_controller.host import HoldController
+from host_controller.host import HoldController, Host
 
 REFERENCE = Path(__file__).resolve().parents[1] / "reference_logs" / "stand.mcap"
 MATRIX = CommunicationMatrix.load()
@@ -144,6 +145,32 @@ def test_reference_log_replays_into_the_host_identically(capsys):
     assert "(hold)" in out and "every setpoint matches the log" in out
     compared = int(out.split(": ")[1].split()[0])
     assert compared > 1000  # the boards were enabled and held for a while
+
+
+def test_the_host_gets_every_received_frame_once_at_the_first_tick_at_or_after_its_end(monkeypatch):
+    """What the lockstep host process got: each frame another node sent, at the first tick not before its receive
+    time, in the order of receive time and then bus."""
+    seen: list[tuple[int, list[Delivery]]] = []
+
+    class Recording(Host):
+        def tick(self, t_ns, deliveries):
+            seen.append((t_ns, list(deliveries)))
+            return super().tick(t_ns, deliveries)
+
+    monkeypatch.setattr(process_replay, "Host", Recording)
+    reference = BenchLogReader(REFERENCE)
+    assert replay_into_host(reference).identical
+
+    def key(d: Delivery) -> tuple:
+        return d.frame.bus, d.frame.arbitration_id, d.frame.data, d.frame.sender, d.queued_ns, d.end_ns
+
+    received = [key(d) for d in logged_deliveries(reference) if d.frame.sender != "host"]
+    assert sorted(key(d) for _, ds in seen for d in ds) == sorted(received)
+    assert [t for t, _ in seen] == [k * TICK_NS for k in range(len(seen))]
+    for t_ns, deliveries in seen:
+        assert all(t_ns - TICK_NS < d.end_ns <= t_ns for d in deliveries)
+        order = [(d.end_ns, MATRIX.buses[d.frame.bus].index) for d in deliveries]
+        assert order == sorted(order)
 
 
 class OffsetHold(HoldController):
