@@ -142,33 +142,26 @@ def replay_into_host(
     return result
 
 
+def _setpoint_ids(matrix: CommunicationMatrix) -> set[tuple[str, int]]:
+    """(bus, frame id) of every SETPOINT message."""
+    messages = ((b, m) for b, info in matrix.buses.items() for m in info.db.messages)
+    return {(b, m.frame_id) for b, m in messages if m.name.startswith(SETPOINT_PREFIX)}
+
+
 def _logged_setpoints(matrix: CommunicationMatrix, frames: LoggedFrames) -> dict[tuple[int, str, int], bytes]:
     """The SETPOINT frames among logged ``frames`` by (queued time, bus, id), as :func:`_setpoints` keys them."""
     buses = frames.buses
-    wanted = {
-        (buses.index(b), m.frame_id)
-        for b, info in matrix.buses.items()
-        if b in buses
-        for m in info.db.messages
-        if m.name.startswith(SETPOINT_PREFIX)
-    }
-    key = frames.bus * (1 << 32) + frames.frame_id
-    rows = np.flatnonzero(np.isin(key, [b * (1 << 32) + i for b, i in wanted]))
-    chosen = frames.take(rows)
+    wanted = [buses.index(b) * (1 << 32) + i for b, i in _setpoint_ids(matrix) if b in buses]
+    chosen = frames.take(np.flatnonzero(np.isin(frames.bus * (1 << 32) + frames.frame_id, wanted)))
     names = [buses[b] for b in chosen.bus.tolist()]
-    return dict(
-        zip(zip(chosen.queued_ns.tolist(), names, chosen.frame_id.tolist(), strict=True), chosen.data, strict=True)
-    )
+    keys = zip(chosen.queued_ns.tolist(), names, chosen.frame_id.tolist(), strict=True)
+    return dict(zip(keys, chosen.data, strict=True))
 
 
 def _setpoints(matrix: CommunicationMatrix, frames) -> dict[tuple[int, str, int], bytes]:
     """SETPOINT frames by (queued time, bus, id)."""
-    names = {(b, m.frame_id): m.name for b, info in matrix.buses.items() for m in info.db.messages}
-    return {
-        (t_ns, f.bus, f.arbitration_id): f.data
-        for f, t_ns in frames
-        if names.get((f.bus, f.arbitration_id), "").startswith(SETPOINT_PREFIX)
-    }
+    ids = _setpoint_ids(matrix)
+    return {(t_ns, f.bus, f.arbitration_id): f.data for f, t_ns in frames if (f.bus, f.arbitration_id) in ids}
 
 
 def _compare(
