@@ -51,7 +51,9 @@ class BusTimingModel:
 
     def __init__(self, bitrate: int) -> None:
         self.bitrate = bitrate
-        self._pending: list[tuple[int, tuple, int, Frame]] = []  # (queued_ns, key, seq, frame)
+        self._pending: list[tuple[int, tuple, int, Frame]] = []  # heap of (queued_ns, key, seq, frame)
+        # heap of (key, seq, queued_ns, frame): frames queued by the last arbitration that lost it, waiting for the bus
+        self._ready: list[tuple[tuple, int, int, Frame]] = []
         self._seq = 0
         self._in_flight: Delivery | None = None
         self._idle_from = 0
@@ -63,7 +65,7 @@ class BusTimingModel:
 
     @property
     def pending(self) -> int:
-        return len(self._pending) + (self._in_flight is not None)
+        return len(self._pending) + len(self._ready) + (self._in_flight is not None)
 
     def advance(self, until_ns: int) -> list[Delivery]:
         """Run the bus up to ``until_ns``; returns the frames whose transmission ended by then, in order."""
@@ -75,27 +77,27 @@ class BusTimingModel:
                 delivered.append(self._in_flight)
                 self._idle_from = self._in_flight.end_ns
                 self._in_flight = None
-            if not self._pending:
+            if self._ready:  # queued before the bus went idle: it restarts at once
+                start = self._idle_from
+            elif self._pending:
+                start = max(self._idle_from, self._pending[0][0])
+            else:
                 return delivered
-            start = max(self._idle_from, self._pending[0][0])
             if start >= until_ns:
                 return delivered
             self._in_flight = self._arbitrate(start)
 
     def _arbitrate(self, start: int) -> Delivery:
-        """The winner among the frames queued at or before ``start``."""
-        pending = self._pending
-        if len(pending) == 1 or (pending[1][0] > start and (len(pending) < 3 or pending[2][0] > start)):
-            winner = heapq.heappop(pending)  # alone at this instant (the heap's two children queued later)
+        """The winner among the frames queued at or before ``start``: every frame queued by then moves, once, from
+        the heap by queue time to the heap by priority (those that lose wait there for the next arbitration)."""
+        pending, ready = self._pending, self._ready
+        if not ready and (len(pending) == 1 or (pending[1][0] > start and (len(pending) < 3 or pending[2][0] > start))):
+            queued, _, _, f = heapq.heappop(pending)  # alone at this instant (the heap's two children queued later)
         else:
-            contenders = []
             while pending and pending[0][0] <= start:
-                contenders.append(heapq.heappop(pending))
-            winner = min(contenders, key=lambda item: (item[1], item[2]))
-            for item in contenders:
-                if item is not winner:
-                    heapq.heappush(pending, item)
-        queued, _, _, f = winner
+                queued, key, seq, frame = heapq.heappop(pending)
+                heapq.heappush(ready, (key, seq, queued, frame))
+            _, _, queued, f = heapq.heappop(ready)
         duration = transmission_ns(exact_bits(f.arbitration_id, f.data, f.is_extended_id), self.bitrate)
         self.busy_ns += duration
         end = start + duration

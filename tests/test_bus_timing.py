@@ -101,3 +101,38 @@ def test_frames_with_one_identifier_leave_in_the_order_they_were_queued():
     for command in (4, 1, 2):  # SET_MODE, ENABLE, DISABLE as a node queued them
         model.enqueue(_frame(0x000, bytes([command, 0, 0])), 0)
     assert [d.frame.data[0] for d in model.advance(10_000 * US)] == [4, 1, 2]
+
+
+def _reference_schedule(items: list[tuple[Frame, int]]) -> list[tuple[int, bytes, int, int, int]]:
+    """The bus by its definition, frame by frame: when it is idle, of every frame queued by the earliest instant it
+    can start, the one of the lowest (identifier, queue order) goes; it takes its exact length (independent bit
+    count). (id, data, queued, start, end) in the order of transmission."""
+    waiting = [(queued, (f.arbitration_id, seq), f) for seq, (f, queued) in enumerate(items)]
+    idle, out = 0, []
+    while waiting:
+        start = max(idle, min(queued for queued, _, _ in waiting))
+        winner = min((w for w in waiting if w[0] <= start), key=lambda w: w[1])
+        waiting.remove(winner)
+        queued, _, f = winner
+        idle = start + _bits_ns(f)
+        out.append((f.arbitration_id, f.data, queued, start, idle))
+    return out
+
+
+@given(
+    st.lists(st.tuples(st.integers(0, 0x7FF), st.integers(0, 2000), st.binary(max_size=8)), min_size=1, max_size=60),
+    st.lists(st.integers(1, 2100), max_size=12),
+)
+def test_the_model_fed_as_in_lockstep_gives_the_buss_schedule_by_its_definition(items, horizons):
+    """Frames queued at any µs, each known to the model before it advances past its queue time (as the lockstep
+    feeds it), and advanced in steps: the deliveries are the definition's, whatever the steps."""
+    frames = sorted(((_frame(i, data), t * US) for i, t, data in items), key=lambda item: item[1])
+    model, out, fed = BusTimingModel(1_000_000), [], 0
+    for horizon in [*sorted(h * US for h in horizons), 10**12]:
+        while fed < len(frames) and frames[fed][1] < horizon:
+            model.enqueue(*frames[fed])
+            fed += 1
+        out += model.advance(horizon)
+    assert model.pending == 0
+    got = [(d.frame.arbitration_id, d.frame.data, d.queued_ns, d.start_ns, d.end_ns) for d in out]
+    assert got == _reference_schedule(frames)
