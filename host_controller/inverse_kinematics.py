@@ -117,10 +117,17 @@ def standing_target(gait: GaitParameters) -> TaskTarget:
 
 def euler_rate_to_angular_velocity(rpy: np.ndarray, rpy_rate: np.ndarray) -> np.ndarray:
     """World-frame angular velocity of R = Rz(ψ)·Ry(θ)·Rx(φ) for Euler rates (φ̇, θ̇, ψ̇) [rad/s]."""
+    return _euler_rate_matrix(rpy) @ np.asarray(rpy_rate, dtype=float)
+
+
+def _euler_rates_to_world(rpy: np.ndarray) -> np.ndarray:
+    """The 3 × 3 matrix that takes the Euler rates of R = Rz(ψ)·Ry(θ)·Rx(φ) to its world angular velocity."""
     _, pitch, yaw = rpy
     cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    e = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
-    return e @ np.asarray(rpy_rate, dtype=float)
+    return np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
+
+
+_euler_rate_matrix = AngleMemo(_euler_rates_to_world)  # the torso's few orientations of a gait
 
 
 def _euler_quat(angles: np.ndarray) -> np.ndarray:
