@@ -52,7 +52,7 @@ class BusTimingModel:
     def __init__(self, bitrate: int) -> None:
         self.bitrate = bitrate
         self._pending: list[tuple[int, tuple, int, Frame]] = []  # heap of (queued_ns, key, seq, frame)
-        # heap of (key, seq, queued_ns, frame): frames queued by the last arbitration that lost it, waiting for the bus
+        # heap of (key, seq, queued_ns, frame): frames that an arbitration reached and that lost it, waiting for the bus
         self._ready: list[tuple[tuple, int, int, Frame]] = []
         self._seq = 0
         self._in_flight: Delivery | None = None

@@ -222,8 +222,7 @@ class InverseKinematics:
         qpos, step, unknown = self._qpos, self._step, self._unknown_dofs
         if dt > 0.0:
             mujoco.mj_integratePos(m, qpos, self._qdot, dt)
-        # np.clip's operation (max, then min) without its Python wrapper (~15 µs of a 0.4 ms cycle)
-        qpos[self._direct_qpos] = np.minimum(np.maximum(target.direct, self._direct_min), self._direct_max)
+        qpos[self._direct_qpos] = np.clip(target.direct, self._direct_min, self._direct_max)
         goal = _Goal.of(target)
         iterations = 0
         clamped: tuple[str, ...] = ()
