@@ -9,9 +9,9 @@ with ``g`` = 34 (11-bit identifier) or 54 (29-bit identifier) bits subject to st
 (CRC delimiter, ACK slot and delimiter, 7 bits end of frame, 3 bits interframe space), and at most one stuff
 bit per four bits after the first. An 8-byte 11-bit frame is 135 bits. The exact length counts the stuff bits
 of the real bit stream. Writing that bit stream (and its CRC-15) is done here by hand because no maintained
-Python library exposes the CAN 2.0 bit layout: the region from start-of-frame to the CRC is built as one
-integer, and both the CRC-15 and the stuffing counter run a byte at a time from tables (a lockstep tick asks
-for the length of every frame on every bus, most of them with new payloads).
+Python library exposes the CAN 2.0 bit layout: both the CRC-15 and the stuffing counter run bit by bit through
+a message's head once, then a byte at a time from tables through each frame's data and CRC (a lockstep tick
+asks for the length of every frame on every bus, most of them with new payloads).
 """
 
 from __future__ import annotations
@@ -80,7 +80,6 @@ def _stuff_byte_table() -> list[tuple[int, int]]:
 
 
 _STUFF_TABLE = _stuff_byte_table()
-_ALTERNATING = [int("10" * 4, 2) >> (8 - n) for n in range(8)]  # n bits 1010…, after a last bit 0
 
 
 def _head(arbitration_id: int, dlc: int, extended: bool) -> tuple[int, int]:
@@ -91,41 +90,37 @@ def _head(arbitration_id: int, dlc: int, extended: bool) -> tuple[int, int]:
     return (arbitration_id << 7) | dlc, 19  # SOF, 11-bit identifier, RTR, IDE, r0, DLC
 
 
-def _crc15(value: int, width: int) -> int:
-    """CRC-15 of the ``width`` bits of ``value`` (most significant first); leading zero bits leave a CRC that
-    starts at 0 unchanged, so ``value`` is read as whole bytes."""
-    crc = 0
-    for byte in value.to_bytes((width + 7) // 8, "big"):
-        crc = ((crc << 8) & 0x7FFF) ^ _CRC_TABLE[((crc >> 7) ^ byte) & 0xFF]
-    return crc
-
-
-def _stuff_bits(value: int, width: int) -> int:
-    """Stuff bits the transmitter inserts into the ``width`` bits of ``value`` (most significant first).
-
-    ``value`` is padded to whole bytes with alternating bits that start with the opposite of its last bit: they
-    can complete no run of five, so they add no stuff bit."""
-    pad = -width % 8
-    if pad:
-        last = value & 1
-        value = (value << pad) | (_ALTERNATING[pad] ^ ((1 << pad) - 1 if last else 0))
-    state, count = 0, 0
-    for byte in value.to_bytes((width + pad) // 8, "big"):
-        state, extra = _STUFF_TABLE[state * 256 + byte]
-        count += extra
-    return count
+@lru_cache(maxsize=4096)
+def _after_head(arbitration_id: int, dlc: int, extended: bool) -> tuple[int, int, int, int]:
+    """The CRC-15 register, the stuffing counter's state and the stuff bits after start-of-frame to the DLC,
+    and their width: the same for every frame of one message, so computed bit by bit once per message."""
+    head, width = _head(arbitration_id, dlc, extended)
+    crc, state, stuffed = 0, 0, 0
+    for i in range(width - 1, -1, -1):
+        bit = (head >> i) & 1
+        crc = _crc_bit(crc, bit)
+        state, extra = _stuff_step(state, bit)
+        stuffed += extra
+    return crc, state, stuffed, width
 
 
 @lru_cache(maxsize=65536)
 def exact_bits(arbitration_id: int, data: bytes, extended: bool = False) -> int:
     """Length in bits of this exact data frame on the wire, interframe space included (cached: most frames
-    repeat)."""
-    head, head_bits = _head(arbitration_id, len(data), extended)
-    body_bits = head_bits + 8 * len(data)
-    body = (head << (8 * len(data))) | int.from_bytes(data, "big")
-    region_bits = body_bits + _CRC_BITS
-    region = (body << _CRC_BITS) | _crc15(body, body_bits)
-    return region_bits + _stuff_bits(region, region_bits) + UNSTUFFED_TRAILER_BITS
+    repeat).
+
+    From the message's head on, the CRC-15 and the stuffing counter run through the data a byte at a time; the
+    CRC follows with one padding bit opposite to its last one (it can complete no run, so it adds no stuff bit)."""
+    crc, state, stuffed, head_bits = _after_head(arbitration_id, len(data), extended)
+    crc_table, stuff_table = _CRC_TABLE, _STUFF_TABLE
+    for byte in data:
+        crc = ((crc << 8) & 0x7FFF) ^ crc_table[((crc >> 7) ^ byte) & 0xFF]
+        state, extra = stuff_table[state * 256 + byte]
+        stuffed += extra
+    tail = (crc << 1) | (~crc & 1)
+    state, extra = stuff_table[state * 256 + (tail >> 8)]
+    stuffed += extra + stuff_table[state * 256 + (tail & 0xFF)][1]
+    return head_bits + 8 * len(data) + _CRC_BITS + stuffed + UNSTUFFED_TRAILER_BITS
 
 
 def transmission_ns(bits: int, bitrate: int) -> int:

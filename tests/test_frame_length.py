@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from canbus.frame_length import exact_bits, transmission_ns, worst_case_bits
@@ -62,6 +62,19 @@ def test_an_all_zero_frame_by_hand():
 @given(st.integers(0, 0x7FF), st.binary(min_size=0, max_size=8))
 def test_exact_length_equals_the_bit_by_bit_reference(frame_id, data):
     assert exact_bits(frame_id, data) == reference_bits(frame_id, data)
+
+
+RUNS = st.sampled_from([0x00, 0xFF, 0x0F, 0xF0, 0x07, 0xF8, 0x80, 0x01]) | st.integers(0, 255)  # long runs of bits
+
+
+@settings(max_examples=500)
+@given(
+    st.booleans(), st.sampled_from([0, 0x7FF, 0x400, 0x3FF]) | st.integers(0, 0x1FFFFFFF), st.lists(RUNS, max_size=8)
+)
+def test_exact_length_equals_the_reference_where_runs_are_long(extended, frame_id, data):
+    """Stuff bits everywhere, also in and right after the CRC (where the frame's last stuffed bit is)."""
+    frame_id &= 0x1FFFFFFF if extended else 0x7FF
+    assert exact_bits(frame_id, bytes(data), extended) == reference_bits(frame_id, bytes(data), extended=extended)
 
 
 @given(st.integers(0, 0x1FFFFFFF), st.binary(min_size=0, max_size=8))
