@@ -130,17 +130,24 @@ class CapturePointStepper:
         self.limits = limits if limits is not None else StepLimits.for_gait(gait)
         self.lateral_share = lateral_share
 
-    def adjust(self, stance: Footstep, nominal: Footstep, error: np.ndarray, time_to_landing: float) -> StepAdjustment:
+    def adjust(
+        self, stance: Footstep, nominal: Footstep, error: np.ndarray, time_to_landing: float, closing: bool = False
+    ) -> StepAdjustment:
         """The landing for the swing foot whose nominal landing is ``nominal``, with the robot on ``stance`` and the
         measured capture point ``error`` [m, world] off the reference's, ``time_to_landing`` [s] before the
-        planned touch-down."""
+        planned touch-down.
+
+        ``closing``: ``nominal`` is the walk's closing step (the feet side by side, then the stop), which answers
+        only the error across the stance sole. Moved along it as well, by the sole's capacity and more once the
+        error reached it, it landed up to 17 cm ahead and the robot, pitched forward, tipped back over the rear
+        heel in the stop shift (README, "The push to the right in mid-stride, followed")."""
         lim = self.limits
         growth = math.exp(self.omega * max(time_to_landing, 0.0))
         heading, lateral = stance.heading_axis(), stance.lateral_axis()
         side = 1.0 if nominal.side == "left" else -1.0  # the swing foot's side of the stance sole
         error = np.asarray(error, dtype=float)
         outward = side * self.lateral_share * float(lateral @ error)  # the share this landing answers
-        wanted = np.array([float(heading @ error), outward])  # (forward, outward)
+        wanted = np.array([0.0 if closing else float(heading @ error), outward])  # (forward, outward)
         for axis, capacity in enumerate(lim.ankle_capacity):
             beyond = abs(wanted[axis]) - capacity
             wanted[axis] = 0.0 if beyond <= 0.0 else math.copysign(capacity + beyond * growth, wanted[axis])

@@ -208,8 +208,8 @@ class ImpedanceWalkController:
             return
         if t - t0 > self.stepper.limits.latest_share * (t1 - t0):
             return
-        steps = self.reference.plan.footsteps
-        adjustment = self.stepper.adjust(steps[i + 1], self.nominal_plan.footsteps[i + 2], error, t1 - t)
+        steps, nominal = self.reference.plan.footsteps, self.nominal_plan.footsteps
+        adjustment = self.stepper.adjust(steps[i + 1], nominal[i + 2], error, t1 - t, closing=i + 3 == len(nominal))
         self.last_adjustment = adjustment
         if float(np.hypot(*(adjustment.landing - steps[i + 2].position[:2]))) > 0.01:
             self.reference.move_landing(t, adjustment.landing, defer=True)

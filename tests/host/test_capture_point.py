@@ -217,6 +217,18 @@ def test_the_region_holds_the_nominal_landing_of_a_closing_step():
     assert adjustment.clamped == ()
 
 
+def test_the_closing_step_answers_the_error_across_the_sole_and_not_along_it():
+    """Pushed ahead and to the swing side beyond both capacities: the closing landing moves across as any landing
+    does, but not along the walking direction; the same error moves an ordinary landing along it too."""
+    stance, closing = straight("right", 3.3, -0.09), straight("left", 3.3, 0.09)
+    stepper, error, t_left = CapturePointStepper(GAIT), np.array([0.15, 0.2]), 0.3
+    closed = stepper.adjust(stance, closing, error, t_left, closing=True)
+    moved = stepper.adjust(stance, closing, error, t_left)
+    assert closed.offset[0] == 0.0 and closed.error_at_landing[0] == 0.0
+    assert closed.offset[1] == moved.offset[1] > 0.0
+    assert moved.offset[0] > 0.0
+
+
 def test_a_lean_towards_the_swing_side_lowers_the_swing_foot_and_the_other_way_does_not():
     est = TiltCapturePointEstimate(GAIT.z_cog, 0.002)
     est.update(np.zeros(3), np.zeros(3))
