@@ -12,7 +12,9 @@ landing, T later, is Δξ_T = Δp + (Δξ − Δp)·e^{ωT} (both capture points
 error within c is held by the ankles (Δp = Δξ, no growth, no step); a larger one grows from the sole's edge,
 Δξ_T = ±c + (Δξ ∓ c)·e^{ωT}, and is taken by moving the landing by Δξ_T, so that the capture point has the
 offset from the new support foot that the reference planned from the old one. Across the sole only a share of
-Δξ enters (`CapturePointStepper.lateral_share`): answering all of it overshoots from step to step.
+Δξ enters (`CapturePointStepper.lateral_share`): answering all of it overshoots from step to step. The walk's
+closing step (the feet side by side, then the stop) takes only the error across the sole (``adjust``'s
+``closing``).
 
 The landing is kept in the region the legs reach (`StepLimits`, relative to the stance sole in its own frame):
 forward and backward step length (the trailing ankle's pitch limit binds first, gait_parameters), the
